@@ -45,8 +45,11 @@ int Run(const Args& args) {
       "clblast", po::value(&o.clblast_overrides)->composing(),
       "Kernel:NAME=VALUE,... CLBlast parameters instead of its defaults (tuning experiments; "
       "repeatable), e.g. GemmRoutine:XGEMM_MIN_INDIRECT_SIZE=64")(
+      "gemm-backends", po::value<std::string>()->default_value("cpu,clblast"),
+      "comma-separated GEMM backends the gemm section measures each shape with")(
       "json", "print one JSON object instead of a table");
   po::positional_options_description positional;
+  AddGemmOption(options);
   po::variables_map vm;
   if (!ParseOrHelp(args, "bench", "[--preset small] [--batch 64] [--repeats 5] [--json]",
                    "Measures on random data: GEMM GFLOP/s at the model's shapes, forward time, "
@@ -57,10 +60,12 @@ int Run(const Args& args) {
     return 0;
   }
   o.sections = SplitCommas(only);
+  o.gemm_backends = SplitCommas(vm["gemm-backends"].as<std::string>());
   std::cerr << "silk bench: measuring preset " << o.preset << " (the first run compiles "
             << "kernels)\n";
   const BenchResult result = RunBench(o);
-  std::cerr << "silk bench: " << result.clblast_tuning << "\n";
+  std::cerr << "silk bench: " << result.clblast_tuning << "; GEMM backend of the model: "
+            << result.gemm_backend << "\n";
   if (vm.count("json")) {
     std::cout << BenchJson(result).dump() << "\n";
   } else {

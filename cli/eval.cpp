@@ -149,6 +149,7 @@ int Run(const Args& args) {
       "ik", po::value(&ik_mode)->default_value("legs"),
       "IK on model predictions before scoring: none | legs | limbs")(
       "device", po::value(&device), "OpenCL device for --model (substring of its name)");
+  AddGemmOption(options);
   po::variables_map vm;
   if (!ParseOrHelp(args, "eval", "--data DIR [DIR ...] [options]",
                    "Scores the LaFAN1 in-betweening benchmark (Harvey et al. 2020): L2Q, L2P and "

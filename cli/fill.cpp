@@ -105,6 +105,7 @@ int Run(const Args& args) {
       "explicit IK chains by joint name, \"A,B,C;D,E,F\" (replaces --ik's chains)");
   po::positional_options_description positional;
   positional.add("input", 1);
+  AddGemmOption(options);
   po::variables_map vm;
   if (!ParseOrHelp(args, "fill",
                    "[IN|-] --gap A:B [--gap C:D ...] [--interp | --model M] [-o OUT|-] "

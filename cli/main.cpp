@@ -1,5 +1,6 @@
 #include <cstdio>
 #include <exception>
+#include <cstdlib>
 #include <iostream>
 #include <map>
 #include <string>
@@ -56,7 +57,19 @@ bool ParseOrHelp(const Args& args, const std::string& command, const std::string
   } catch (const po::error& e) {
     throw Error(std::string(e.what()) + " (see silk " + command + " --help)");
   }
+  if (vm.count("gemm")) {
+    const std::string gemm = vm["gemm"].as<std::string>();
+    if (gemm != "auto" && gemm != "clblast" && gemm != "cpu")
+      throw Error("--gemm '" + gemm + "': expected auto, clblast or cpu");
+    setenv("SILK_GEMM", gemm.c_str(), 1);
+  }
   return true;
+}
+
+void AddGemmOption(boost::program_options::options_description& options) {
+  options.add_options()("gemm", boost::program_options::value<std::string>(),
+                        "GEMM backend: auto (default; $SILK_GEMM, else as silk tune measured, "
+                        "else cpu on CPU devices, clblast on GPUs), clblast or cpu");
 }
 
 }  // namespace silk::cli

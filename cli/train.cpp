@@ -66,6 +66,7 @@ int Run(const Args& args) {
       "max-missing", po::value(&o.data_options.max_missing)->default_value(kMaxMissing),
       "longest gap drawn in training (the design's 30); windows are 10 + N + 2 frames");
   po::positional_options_description positional;
+  AddGemmOption(opts);
   po::variables_map vm;
   if (!ParseOrHelp(args, "train", "--data DIR... [options]",
                    "Trains a SILK model on BVH files of one skeleton. Writes OUT (the model), "

@@ -62,40 +62,77 @@ Tensor RandomTensor(const cl::Runtime& rt, const Shape& shape, std::mt19937& rng
   return t;
 }
 
-GemmMeasurement MeasureGemm(const cl::Runtime& rt, const std::string& name, int64_t batch,
-                            int64_t m, int64_t n, int64_t k, bool batched_attention_pv, int repeats,
-                            std::mt19937& rng) {
-  GemmMeasurement g;
-  g.name = name, g.batch = batch, g.m = m, g.n = n, g.k = k;
-  std::function<void()> call;
-  if (batch == 1) {
-    // As LinearForward: y (m, n) = x (m, k) * W^T, W (n, k).
-    Tensor x = RandomTensor(rt, {m, k}, rng), w = RandomTensor(rt, {n, k}, rng);
-    Tensor y = MakeTensor(rt, {m, n});
-    call = [&rt, x, w, y] { Gemm(rt, Transpose::kNo, Transpose::kYes, 1.0f, x, w, 0.0f, y); };
-  } else if (!batched_attention_pv) {
-    // As the attention logits: (T, T) = q (T, dh) * k^T per (batch, head).
-    Tensor q = RandomTensor(rt, {batch, m, k}, rng), kk = RandomTensor(rt, {batch, n, k}, rng);
-    Tensor c = MakeTensor(rt, {batch, m, n});
-    call = [&rt, q, kk, c] {
-      GemmBatched(rt, Transpose::kNo, Transpose::kYes, 1.0f, q, kk, 0.0f, c);
-    };
-  } else {
-    // As the attention output: (T, dh) = p (T, T) * v (T, dh) per (batch, head).
-    Tensor p = RandomTensor(rt, {batch, m, k}, rng), v = RandomTensor(rt, {batch, k, n}, rng);
-    Tensor c = MakeTensor(rt, {batch, m, n});
-    call = [&rt, p, v, c] { GemmBatched(rt, Transpose::kNo, Transpose::kNo, 1.0f, p, v, 0.0f, c); };
+// Every GEMM shape of one training step of `c` (forward, then the backward's), in the layers'
+// calling conventions; `per_step` counts the calls of each.
+std::vector<GemmMeasurement> StepGemms(const ModelConfig& c, int64_t batch, int64_t frames) {
+  const int64_t rows = batch * frames, d = c.d_model, bh = batch * c.heads, dh = c.d_head();
+  const int64_t t = frames, n_rel = 2 * frames - 1;
+  std::vector<GemmMeasurement> list;
+  auto add = [&](const std::string& name, int64_t b, int64_t m, int64_t n, int64_t k, bool ta,
+                 bool tb, int per_step) {
+    GemmMeasurement g;
+    g.name = name, g.batch = b, g.m = m, g.n = n, g.k = k;
+    g.transpose_a = ta, g.transpose_b = tb, g.per_step = per_step;
+    list.push_back(g);
+  };
+  // Linear (out, in): forward y = x W^T, backward dx = dy W and dW = dy^T x.
+  auto linear = [&](const std::string& name, int64_t out, int64_t in, int count, bool dx) {
+    add(name, 1, rows, out, in, false, true, count);
+    if (dx) add(name + ".dx", 1, rows, in, out, false, false, count);
+    add(name + ".dw", 1, out, in, rows, true, false, count);
+  };
+  linear("input", d, c.d_in, 1, false);
+  linear("qkv", 3 * d, d, c.layers, true);
+  linear("out", d, d, c.layers, true);
+  linear("ffn1", c.d_ff, d, c.layers, true);
+  linear("ffn2", d, c.d_ff, c.layers, true);
+  linear("output", c.d_out, d, 1, true);
+  // Attention per (window, head), and the relative-position term q R^T over all rows.
+  add("attention_qk", bh, t, t, dh, false, true, c.layers);
+  add("attention_qr", 1, bh * t, n_rel, dh, false, true, c.layers);
+  add("attention_pv", bh, t, dh, t, false, false, c.layers);
+  add("attention_dp", bh, t, t, dh, false, true, c.layers);
+  add("attention_dv", bh, t, dh, t, true, false, c.layers);
+  add("attention_dq", bh, t, dh, t, false, false, c.layers);
+  add("attention_dq_r", 1, bh * t, dh, n_rel, false, false, c.layers);
+  add("attention_dk", bh, t, dh, t, true, false, c.layers);
+  add("attention_dr", 1, n_rel, dh, bh * t, true, false, c.layers);
+  return list;
+}
+
+// Times one GEMM shape with each of `backends` (the runtime's backend is restored after).
+void MeasureGemm(cl::Runtime& rt, GemmMeasurement& g, const std::vector<std::string>& backends,
+                 int repeats, std::mt19937& rng) {
+  const bool batched = g.batch > 1;
+  auto stored = [&](int64_t rows, int64_t cols) {
+    return batched ? Shape{g.batch, rows, cols} : Shape{rows, cols};
+  };
+  Tensor a = RandomTensor(rt, g.transpose_a ? stored(g.k, g.m) : stored(g.m, g.k), rng);
+  Tensor b = RandomTensor(rt, g.transpose_b ? stored(g.n, g.k) : stored(g.k, g.n), rng);
+  Tensor c = MakeTensor(rt, stored(g.m, g.n));
+  const Transpose ta = g.transpose_a ? Transpose::kYes : Transpose::kNo;
+  const Transpose tb = g.transpose_b ? Transpose::kYes : Transpose::kNo;
+  auto call = [&] {
+    if (batched)
+      GemmBatched(rt, ta, tb, 1.0f, a, b, 0.0f, c);
+    else
+      Gemm(rt, ta, tb, 1.0f, a, b, 0.0f, c);
+  };
+  const cl::GemmBackend previous = rt.gemm_backend();
+  for (const std::string& name : backends) {
+    rt.set_gemm_backend(cl::ResolveGemmBackend(rt.device(), name));
+    // Warm-up (compiles the kernels the first time) and a probe for the inner count.
+    call();
+    rt.Finish();
+    const auto start = Clock::now();
+    call();
+    rt.Finish();
+    const double probe = std::chrono::duration<double>(Clock::now() - start).count();
+    const int inner =
+        std::clamp(static_cast<int>(std::ceil(kMinGemmRepeatSeconds / probe)), 1, 200);
+    g.seconds[name] = MedianSeconds(rt, repeats, inner, call);
   }
-  // Warm-up (compiles the CLBlast kernel the first time) and a probe for the inner count.
-  call();
-  rt.Finish();
-  const auto start = Clock::now();
-  call();
-  rt.Finish();
-  const double probe = std::chrono::duration<double>(Clock::now() - start).count();
-  const int inner = std::clamp(static_cast<int>(std::ceil(kMinGemmRepeatSeconds / probe)), 1, 200);
-  g.seconds = MedianSeconds(rt, repeats, inner, call);
-  return g;
+  rt.set_gemm_backend(previous);
 }
 
 // Multiply-adds x 2 of the GEMMs of one forward (the relative-position table's tiny MLP aside).
@@ -157,6 +194,10 @@ void ApplyClblastOverride(const cl::Runtime& rt, const std::string& text) {
 
 }  // namespace
 
+std::string GemmMeasurement::op() const {
+  return std::string(transpose_a ? "T" : "N") + (transpose_b ? "T" : "N");
+}
+
 double BenchResult::train_samples_per_second() const {
   return train_step_seconds > 0 ? options.batch / train_step_seconds : 0.0;
 }
@@ -180,20 +221,18 @@ BenchResult RunBench(const BenchOptions& options) {
   cl::Runtime rt(options.device, options.profiling);
   result.device_name = rt.device().device_name;
   result.platform_name = rt.device().platform_name;
+  result.gemm_backend = cl::GemmBackendName(rt.gemm_backend());
   // The tuned parameters first, so that --clblast overrides replace them.
   result.clblast_tuning = EnsureClblastTuning(rt.device()).Describe(rt.device().device_name);
   for (const std::string& o : options.clblast_overrides) ApplyClblastOverride(rt, o);
   std::mt19937 rng(1234);
 
   if (Wanted(options, "gemm")) {
-    const int64_t d = c.d_model, bh = batch * c.heads, dh = c.d_head();
-    const int r = options.repeats;
-    result.gemms.push_back(MeasureGemm(rt, "qkv", 1, rows, 3 * d, d, false, r, rng));
-    result.gemms.push_back(MeasureGemm(rt, "out", 1, rows, d, d, false, r, rng));
-    result.gemms.push_back(MeasureGemm(rt, "ffn1", 1, rows, c.d_ff, d, false, r, rng));
-    result.gemms.push_back(MeasureGemm(rt, "ffn2", 1, rows, d, c.d_ff, false, r, rng));
-    result.gemms.push_back(MeasureGemm(rt, "attention_qk", bh, frames, frames, dh, false, r, rng));
-    result.gemms.push_back(MeasureGemm(rt, "attention_pv", bh, frames, dh, frames, true, r, rng));
+    for (const std::string& name : options.gemm_backends)
+      cl::ResolveGemmBackend(rt.device(), name);  // refuses unknown names before measuring
+    result.gemms = StepGemms(c, batch, frames);
+    for (GemmMeasurement& g : result.gemms)
+      MeasureGemm(rt, g, options.gemm_backends, options.repeats, rng);
   }
 
   const bool model_needed =
@@ -259,13 +298,19 @@ nlohmann::json BenchJson(const BenchResult& r) {
   const ModelConfig& c = r.config;
   nlohmann::json gemms = nlohmann::json::array();
   for (const GemmMeasurement& g : r.gemms)
+  {
+    nlohmann::json gflops = nlohmann::json::object();
+    for (const auto& [backend, seconds] : g.seconds) gflops[backend] = g.gflops(backend);
     gemms.push_back({{"name", g.name},
                      {"batch", g.batch},
                      {"m", g.m},
                      {"n", g.n},
                      {"k", g.k},
+                     {"op", g.op()},
+                     {"per_step", g.per_step},
                      {"seconds", g.seconds},
-                     {"gflops", g.gflops()}});
+                     {"gflops", gflops}});
+  }
   auto seconds = [](double s) { return s < 0 ? nlohmann::json(nullptr) : nlohmann::json(s); };
   nlohmann::json j = {
       {"preset", c.preset},
@@ -285,6 +330,7 @@ nlohmann::json BenchJson(const BenchResult& r) {
       {"clblast_tuning", r.clblast_tuning},
       {"device", r.device_name},
       {"platform", r.platform_name},
+      {"gemm_backend", r.gemm_backend},
       {"params", r.parameter_count},
       {"gemm", gemms},
       {"forward_seconds", seconds(r.forward_seconds)},
@@ -325,17 +371,33 @@ std::string BenchTable(const BenchResult& r) {
                 r.options.repeats);
   out << line;
   if (!r.gemms.empty()) {
-    std::snprintf(line, sizeof line, "%-14s %6s %7s %6s %6s %12s %10s\n", "gemm", "batch", "m", "n",
-                  "k", "time", "GFLOP/s");
+    // One column pair (time, GFLOP/s) per backend measured, and each shape's share of the step.
+    std::snprintf(line, sizeof line, "%-15s %2s %5s %6s %5s %6s %5s", "gemm", "op", "batch", "m",
+                  "n", "k", "calls");
     out << line;
-    for (const GemmMeasurement& g : r.gemms) {
-      std::snprintf(line, sizeof line, "%-14s %6lld %7lld %6lld %6lld %12s %10.1f\n",
-                    g.name.c_str(), static_cast<long long>(g.batch), static_cast<long long>(g.m),
-                    static_cast<long long>(g.n), static_cast<long long>(g.k),
-                    Milliseconds(g.seconds).c_str(), g.gflops());
+    for (const std::string& b : r.options.gemm_backends) {
+      std::snprintf(line, sizeof line, " %11s %8s", (b + " time").c_str(), "GFLOP/s");
       out << line;
     }
     out << "\n";
+    std::map<std::string, double> step_seconds;
+    for (const GemmMeasurement& g : r.gemms) {
+      std::snprintf(line, sizeof line, "%-15s %2s %5lld %6lld %5lld %6lld %5d", g.name.c_str(),
+                    g.op().c_str(), static_cast<long long>(g.batch), static_cast<long long>(g.m),
+                    static_cast<long long>(g.n), static_cast<long long>(g.k), g.per_step);
+      out << line;
+      for (const std::string& b : r.options.gemm_backends) {
+        std::snprintf(line, sizeof line, " %11s %8.1f", Milliseconds(g.seconds.at(b)).c_str(),
+                      g.gflops(b));
+        out << line;
+        step_seconds[b] += g.per_step * g.seconds.at(b);
+      }
+      out << "\n";
+    }
+    out << "all GEMMs of one training step:";
+    for (const std::string& b : r.options.gemm_backends)
+      out << " " << b << " " << Milliseconds(step_seconds[b]);
+    out << "\n\n";
   }
   auto row = [&](const char* what, double seconds, const std::string& extra = "") {
     if (seconds < 0) return;

@@ -6,6 +6,7 @@
 // queue finished (clFinish), so the times are those of the work, not of enqueueing it.
 
 #include <cstdint>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -32,20 +33,31 @@ struct BenchOptions {
   // clblast::OverrideParameters for this device and single precision. CLBlast wants every
   // parameter of the kernel named.
   std::vector<std::string> clblast_overrides;
+  // GEMM backends the gemm section measures every shape with ("cpu", "clblast"); the other
+  // sections use the runtime's backend (--gemm / SILK_GEMM / auto, lib/gemm.h).
+  std::vector<std::string> gemm_backends = {"cpu", "clblast"};
 };
 
-// One GEMM at a shape the model runs: C (m, n) = A (m, k) * B (k, n), `batch` times.
+// One GEMM the model runs in a training step: C (m, n) = op(A) (m, k) * op(B) (k, n), `batch`
+// times, with A stored (k, m) when transpose_a and B stored (n, k) when transpose_b, as the
+// layers call it (e.g. "ffn1" is y = x W^T, "ffn1.dx" dy W, "ffn1.dw" dy^T x).
 struct GemmMeasurement {
-  std::string name;  // "qkv", "out", "ffn1", "ffn2", "attention_qk", "attention_pv"
+  std::string name;
   int64_t batch = 1, m = 0, n = 0, k = 0;
-  double seconds = 0;  // one call (median)
-  double gflops() const { return 2.0 * batch * m * n * k / seconds * 1e-9; }
+  bool transpose_a = false, transpose_b = false;
+  int per_step = 1;  // calls of this shape in one training step (all layers)
+  // One call (median), per backend measured ("cpu", "clblast").
+  std::map<std::string, double> seconds;
+  double flops() const { return 2.0 * batch * m * n * k; }
+  double gflops(const std::string& backend) const { return flops() / seconds.at(backend) * 1e-9; }
+  std::string op() const;  // "NT": x W^T, "NN", "TN"
 };
 
 struct BenchResult {
   BenchOptions options;
   ModelConfig config;
   std::string device_name, platform_name;
+  std::string gemm_backend;  // the backend of the forward/train/fill sections
   // Where the CLBlast kernel parameters came from (ClblastTuning::Describe, lib/clblast_tuning.h),
   // before any --clblast overrides.
   std::string clblast_tuning;

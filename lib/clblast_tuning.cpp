@@ -95,6 +95,10 @@ std::vector<TuningEntry> ParseTuningFile(const std::string& text, const std::str
         entry.kernels[kernel][name] = value.get<size_t>();
       }
     }
+    entry.gemm_backend = OptionalString(e, "gemm", where);
+    if (!entry.gemm_backend.empty() && entry.gemm_backend != "cpu" &&
+        entry.gemm_backend != "clblast")
+      throw Error(where + ": \"gemm\" must be \"cpu\" or \"clblast\"");
     entries.push_back(std::move(entry));
   }
   return entries;
@@ -112,6 +116,7 @@ std::string TuningFileText(const std::vector<TuningEntry>& entries) {
       j["device_version_contains"] = e.device_version_contains;
     j["precision"] = e.precision;
     j["kernels"] = e.kernels;
+    if (!e.gemm_backend.empty()) j["gemm"] = e.gemm_backend;
     list.push_back(j);
   }
   nlohmann::json root = {{"format", kFormat}, {"version", 1}, {"entries", list}};
@@ -159,6 +164,7 @@ ClblastTuning FindClblastTuning(const std::string& platform_name, const std::str
           if (e.Matches(platform_name, device_name, device_version)) {
             tuning.source = "cache file " + cache_path + " (entry " + e.name + ")";
             tuning.kernels = e.kernels;
+            tuning.gemm_backend = e.gemm_backend;
             return tuning;
           }
         }
@@ -172,6 +178,7 @@ ClblastTuning FindClblastTuning(const std::string& platform_name, const std::str
       tuning.source =
           std::string("shipped defaults ") + kShippedTuningName + " (entry " + e.name + ")";
       tuning.kernels = e.kernels;
+      tuning.gemm_backend = e.gemm_backend;
       return tuning;
     }
   }

@@ -15,7 +15,10 @@
 //   {"format": "silk-clblast-tuning", "version": 1, "entries": [{
 //      "name": "...", "platform_contains": "...", "device_prefix": "...", "device": "...",
 //      "device_version_contains": "...", "precision": 32,
-//      "kernels": {"Xgemm": {"MWG": 64, ...}, "XgemmDirect": {...}, "GemmRoutine": {...}}}]}
+//      "kernels": {"Xgemm": {"MWG": 64, ...}, "XgemmDirect": {...}, "GemmRoutine": {...}},
+//      "gemm": "cpu"}]}
+// "gemm" (optional) is the GEMM backend `--gemm auto` picks for the device ("cpu" or
+// "clblast", lib/gemm.h), as `silk tune` measured it.
 // An entry matches a device when every match field it has holds ("device" is the exact device
 // name); the first matching entry with precision 32 wins. Each kernel must name all of its
 // parameters (CLBlast refuses a partial set).
@@ -38,6 +41,7 @@ struct TuningEntry {
   std::string platform_contains, device_prefix, device, device_version_contains;
   int precision = 32;
   ClblastParameters kernels;
+  std::string gemm_backend;  // "", "cpu" or "clblast"
   bool Matches(const std::string& platform_name, const std::string& device_name,
                const std::string& device_version) const;
 };
@@ -66,6 +70,7 @@ struct ClblastTuning {
   std::string source;
   std::string warning;  // non-empty when a cache file was ignored, and why
   ClblastParameters kernels;
+  std::string gemm_backend;  // the matched entry's "gemm", if any
   // One line for stderr: "CLBlast tuning for DEVICE: SOURCE [Xgemm, GemmRoutine]".
   std::string Describe(const std::string& device_name) const;
 };

@@ -114,7 +114,10 @@ Runtime::Runtime(const std::string& selector, bool profiling)
     : Runtime(SelectDevice(selector), profiling) {}
 
 Runtime::Runtime(const DeviceInfo& device, bool profiling)
-    : device_(device), context_(device.device), queue_(context_, profiling) {}
+    : device_(device),
+      context_(device.device),
+      queue_(context_, profiling),
+      gemm_backend_(ResolveGemmBackend(device)) {}
 
 Buffer Runtime::Scratch(size_t bytes) const {
   if (!scratch_ || scratch_.bytes() < bytes) scratch_ = Buffer(context_, bytes);

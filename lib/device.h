@@ -40,6 +40,17 @@ std::vector<DeviceInfo> ListDevices();
 // first CPU, else the first device. No match throws silk::Error listing the devices.
 DeviceInfo SelectDevice(const std::string& selector = "");
 
+// Which code computes the GEMMs (lib/gemm.h): CLBlast's kernels (written for GPUs), or silk's
+// own kernels for CPU devices (cl_kernels/gemm_cpu.cl).
+enum class GemmBackend { kClblast, kCpu };
+
+// The backend for `device` from `choice`: "clblast", "cpu", or "auto" (also ""): the choice
+// `silk tune` recorded for this device in its tuning cache file, else "cpu" on CPU devices and
+// "clblast" on the others. An empty choice reads env SILK_GEMM first. Anything else throws
+// silk::Error. (Defined in lib/gemm.cpp.)
+GemmBackend ResolveGemmBackend(const DeviceInfo& device, const std::string& choice = "");
+const char* GemmBackendName(GemmBackend backend);  // "clblast", "cpu"
+
 // One context and one in-order queue on the chosen device. Layers take a Runtime&.
 class Runtime {
  public:
@@ -50,6 +61,11 @@ class Runtime {
   const Context& context() const { return context_; }
   const Queue& queue() const { return queue_; }
   cl_device_id device_id() const { return device_.device; }
+
+  // The GEMM backend every Gemm on this runtime uses: ResolveGemmBackend(device) at construction
+  // (SILK_GEMM, the tuning cache, the device type); tests and benchmarks may switch it.
+  GemmBackend gemm_backend() const { return gemm_backend_; }
+  void set_gemm_backend(GemmBackend backend) { gemm_backend_ = backend; }
 
   // A cached kernel from cl_kernels/<file> (see program_cache.h).
   Kernel GetKernel(const std::string& file, const std::string& kernel_name,
@@ -82,6 +98,7 @@ class Runtime {
   Context context_;
   Queue queue_;
   mutable Buffer scratch_;
+  GemmBackend gemm_backend_;
 };
 
 }  // namespace silk::cl

@@ -1,0 +1,113 @@
+// GEMM for CPU OpenCL devices (PoCL's pthread device): C = alpha op(A) op(B) + beta C, row-major,
+// optionally batched (dimension 2 of the range). Written for a device where a work-item is a loop
+// iteration of plain compiled code: no local memory, no barriers; each work-item computes an
+// MR x NR block of C in MR * NV float16 accumulators (registers), reading one MR-row strip of
+// op(A) and one NR-column panel of op(B) over k. NR = 16 * NV.
+//
+// Specialised by prepended #defines (lib/gemm_cpu.cpp): MR (rows per block), NV (float16 vectors
+// per row of a block). Strides are in floats. See docs/runtime.md, "GEMM backends".
+
+#ifndef MR
+#define MR 12
+#endif
+#ifndef NV
+#define NV 2
+#endif
+#define NR (16 * NV)
+
+// Packs src(kk, j) = src[kk * s_k + j * s_j] (k x n, batch b at b * s_b) into panels of `width`
+// columns: dst[b * d_b + (panel * k + kk) * width + jj] = src(kk, panel * width + jj), zero past
+// column n. Item (kb, panel, b) packs rows kk = 16 kb .. 16 kb + 15 of one panel. When the source
+// is contiguous along k (s_k == 1, e.g. a weight W (n, k) read as W^T), each of the panel's
+// columns is read as 16 consecutive floats and scattered into the (L1-resident) block.
+__kernel void pack_panels(__global const float* src, int src_off, int s_k, int s_j, long s_b,
+                          int k, int n, int width, __global float* dst, int dst_off, long d_b) {
+  const int kb = get_global_id(0), panel = get_global_id(1), b = get_global_id(2);
+  const int k0 = kb * 16;
+  if (k0 >= k) return;
+  const int j0 = panel * width;
+  const int kn = min(16, k - k0), jn = min(width, n - j0);
+  __global const float* s = src + src_off + b * s_b + (long)k0 * s_k + (long)j0 * s_j;
+  __global float* d = dst + dst_off + b * d_b + ((long)panel * k + k0) * width;
+  if (s_k == 1 && kn == 16) {
+    for (int jj = 0; jj < jn; ++jj) {
+      const float16 v = vload16(0, s + (long)jj * s_j);
+      d[0 * width + jj] = v.s0, d[1 * width + jj] = v.s1, d[2 * width + jj] = v.s2;
+      d[3 * width + jj] = v.s3, d[4 * width + jj] = v.s4, d[5 * width + jj] = v.s5;
+      d[6 * width + jj] = v.s6, d[7 * width + jj] = v.s7, d[8 * width + jj] = v.s8;
+      d[9 * width + jj] = v.s9, d[10 * width + jj] = v.sa, d[11 * width + jj] = v.sb;
+      d[12 * width + jj] = v.sc, d[13 * width + jj] = v.sd, d[14 * width + jj] = v.se;
+      d[15 * width + jj] = v.sf;
+    }
+    for (int t = 0; t < 16; ++t)
+      for (int jj = jn; jj < width; ++jj) d[t * width + jj] = 0.0f;
+    return;
+  }
+  for (int t = 0; t < kn; ++t) {
+    __global const float* row = s + (long)t * s_k;
+    __global float* out = d + t * width;
+    for (int jj = 0; jj < jn; ++jj) out[jj] = row[(long)jj * s_j];
+    for (int jj = jn; jj < width; ++jj) out[jj] = 0.0f;
+  }
+}
+
+// Item (panel, block, b) computes C rows MR*block .. +MR-1, columns NR*panel .. +NR-1 of batch b.
+// op(A)(i, kk) = a[a_off + b * a_b + block * a_p + (i - MR*block) * a_i + kk * a_k]: a row-major
+// or transposed matrix (a_p = MR * a_i), or A packed in MR-wide panels (a_i = 1, a_k = MR,
+// a_p = k_total * MR). op(B)(kk, j) = bm[b_off + b * b_b + panel * b_p + kk * b_k + (j - NR*panel)]:
+// B packed in NR-wide panels (b_k = NR, b_p = k_total * NR) or a row-major B whose n is a multiple
+// of NR read in place (b_k = its row stride, b_p = NR). Rows past m read row m-1 (their results
+// are not stored), so the loop has no tail; columns past n are zero in a packed B and not stored.
+// beta == 0 never reads C.
+__kernel void gemm_block(int m, int n, int k, float alpha, float beta, __global const float* a,
+                         int a_off, int a_i, int a_k, int a_p, long a_b, __global const float* bm,
+                         int b_off, int b_k, int b_p, long b_b, __global float* c, int c_off,
+                         int ldc, long c_b) {
+  const int panel = get_global_id(0), block = get_global_id(1), b = get_global_id(2);
+  const int i0 = block * MR, j0 = panel * NR;
+  if (i0 >= m || j0 >= n) return;
+  __global const float* A = a + a_off + b * a_b + (long)block * a_p;
+  __global const float* B = bm + b_off + b * b_b + (long)panel * b_p;
+  const int last = m - 1 - i0;
+  __global const float* row[MR];
+  float16 acc[MR][NV];
+#pragma unroll
+  for (int r = 0; r < MR; ++r) {
+    row[r] = A + (long)min(r, last) * a_i;
+#pragma unroll
+    for (int v = 0; v < NV; ++v) acc[r][v] = 0.0f;
+  }
+  for (int kk = 0; kk < k; ++kk) {
+    float16 bv[NV];
+#pragma unroll
+    for (int v = 0; v < NV; ++v) bv[v] = vload16(v, B);
+    B += b_k;
+    const long o = (long)kk * a_k;
+#pragma unroll
+    for (int r = 0; r < MR; ++r) {
+      const float16 av = row[r][o];
+#pragma unroll
+      for (int v = 0; v < NV; ++v) acc[r][v] = fma(av, bv[v], acc[r][v]);
+    }
+  }
+  __global float* C = c + c_off + b * c_b + (long)i0 * ldc + j0;
+  const int rows = min(MR, m - i0), cols = min(NR, n - j0);
+#pragma unroll
+  for (int r = 0; r < MR; ++r) {
+    if (r >= rows) break;
+    __global float* out = C + (long)r * ldc;
+    if (cols == NR) {
+#pragma unroll
+      for (int v = 0; v < NV; ++v) {
+        float16 x = alpha * acc[r][v];
+        if (beta != 0.0f) x = fma((float16)beta, vload16(v, out), x);
+        vstore16(x, v, out);
+      }
+    } else {
+      float t[NR];
+#pragma unroll
+      for (int v = 0; v < NV; ++v) vstore16(acc[r][v], v, t);
+      for (int j = 0; j < cols; ++j) out[j] = alpha * t[j] + (beta != 0.0f ? beta * out[j] : 0.0f);
+    }
+  }
+}

@@ -1,0 +1,33 @@
+#pragma once
+
+// What lib/gemm.cpp hands to a GEMM backend: one checked call (lib/gemm_clblast.cpp,
+// lib/gemm_cpu.cpp). Not part of the public interface.
+
+#include <cstdint>
+#include <string>
+
+#include "lib/gemm.h"
+
+namespace silk::gemm_internal {
+
+// A 2-D (or, batched, 3-D) row-major operand: rows x cols, row stride ld, batch stride.
+struct Operand {
+  int64_t rows, cols, ld, batch_stride;
+};
+
+struct GemmCall {
+  Transpose ta, tb;
+  float alpha, beta;
+  const Tensor& a;
+  const Tensor& b;
+  const Tensor& c;
+  Operand oa, ob, oc;
+  int64_t m, n, k, batch;
+  bool batched;
+  std::string Shapes() const;  // "Gemm (a (m, k)^T, b ..., c ...)" for error messages
+};
+
+void ClblastGemm(const cl::Runtime& rt, const GemmCall& call);
+void CpuGemm(const cl::Runtime& rt, const GemmCall& call);
+
+}  // namespace silk::gemm_internal
