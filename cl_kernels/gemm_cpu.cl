@@ -111,3 +111,15 @@ __kernel void gemm_block(int m, int n, int k, float alpha, float beta, __global 
     }
   }
 }
+
+// Split k: c[i, j] = alpha * sum over s < parts of partial[s * m * n + i * n + j] + beta * c[i, j]
+// (beta == 0 never reads c). One item per element.
+__kernel void sum_split_k(__global const float* partial, int partial_off, int parts, int m, int n, float alpha,
+                          float beta, __global float* c, int c_off, int ldc) {
+  const int j = get_global_id(0), i = get_global_id(1);
+  if (i >= m || j >= n) return;
+  float sum = 0.0f;
+  for (int s = 0; s < parts; ++s) sum += partial[partial_off + ((long)s * m + i) * n + j];
+  __global float* out = c + c_off + (long)i * ldc + j;
+  *out = alpha * sum + (beta != 0.0f ? beta * *out : 0.0f);
+}

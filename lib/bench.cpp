@@ -62,44 +62,6 @@ Tensor RandomTensor(const cl::Runtime& rt, const Shape& shape, std::mt19937& rng
   return t;
 }
 
-// Every GEMM shape of one training step of `c` (forward, then the backward's), in the layers'
-// calling conventions; `per_step` counts the calls of each.
-std::vector<GemmMeasurement> StepGemms(const ModelConfig& c, int64_t batch, int64_t frames) {
-  const int64_t rows = batch * frames, d = c.d_model, bh = batch * c.heads, dh = c.d_head();
-  const int64_t t = frames, n_rel = 2 * frames - 1;
-  std::vector<GemmMeasurement> list;
-  auto add = [&](const std::string& name, int64_t b, int64_t m, int64_t n, int64_t k, bool ta,
-                 bool tb, int per_step) {
-    GemmMeasurement g;
-    g.name = name, g.batch = b, g.m = m, g.n = n, g.k = k;
-    g.transpose_a = ta, g.transpose_b = tb, g.per_step = per_step;
-    list.push_back(g);
-  };
-  // Linear (out, in): forward y = x W^T, backward dx = dy W and dW = dy^T x.
-  auto linear = [&](const std::string& name, int64_t out, int64_t in, int count, bool dx) {
-    add(name, 1, rows, out, in, false, true, count);
-    if (dx) add(name + ".dx", 1, rows, in, out, false, false, count);
-    add(name + ".dw", 1, out, in, rows, true, false, count);
-  };
-  linear("input", d, c.d_in, 1, false);
-  linear("qkv", 3 * d, d, c.layers, true);
-  linear("out", d, d, c.layers, true);
-  linear("ffn1", c.d_ff, d, c.layers, true);
-  linear("ffn2", d, c.d_ff, c.layers, true);
-  linear("output", c.d_out, d, 1, true);
-  // Attention per (window, head), and the relative-position term q R^T over all rows.
-  add("attention_qk", bh, t, t, dh, false, true, c.layers);
-  add("attention_qr", 1, bh * t, n_rel, dh, false, true, c.layers);
-  add("attention_pv", bh, t, dh, t, false, false, c.layers);
-  add("attention_dp", bh, t, t, dh, false, true, c.layers);
-  add("attention_dv", bh, t, dh, t, true, false, c.layers);
-  add("attention_dq", bh, t, dh, t, false, false, c.layers);
-  add("attention_dq_r", 1, bh * t, dh, n_rel, false, false, c.layers);
-  add("attention_dk", bh, t, dh, t, true, false, c.layers);
-  add("attention_dr", 1, n_rel, dh, bh * t, true, false, c.layers);
-  return list;
-}
-
 // Times one GEMM shape with each of `backends` (the runtime's backend is restored after).
 void MeasureGemm(cl::Runtime& rt, GemmMeasurement& g, const std::vector<std::string>& backends,
                  int repeats, std::mt19937& rng) {
@@ -193,6 +155,42 @@ void ApplyClblastOverride(const cl::Runtime& rt, const std::string& text) {
 }
 
 }  // namespace
+
+std::vector<GemmMeasurement> StepGemms(const ModelConfig& c, int64_t batch, int64_t frames) {
+  const int64_t rows = batch * frames, d = c.d_model, bh = batch * c.heads, dh = c.d_head();
+  const int64_t t = frames, n_rel = 2 * frames - 1;
+  std::vector<GemmMeasurement> list;
+  auto add = [&](const std::string& name, int64_t b, int64_t m, int64_t n, int64_t k, bool ta,
+                 bool tb, int per_step) {
+    GemmMeasurement g;
+    g.name = name, g.batch = b, g.m = m, g.n = n, g.k = k;
+    g.transpose_a = ta, g.transpose_b = tb, g.per_step = per_step;
+    list.push_back(g);
+  };
+  // Linear (out, in): forward y = x W^T, backward dx = dy W and dW = dy^T x.
+  auto linear = [&](const std::string& name, int64_t out, int64_t in, int count, bool dx) {
+    add(name, 1, rows, out, in, false, true, count);
+    if (dx) add(name + ".dx", 1, rows, in, out, false, false, count);
+    add(name + ".dw", 1, out, in, rows, true, false, count);
+  };
+  linear("input", d, c.d_in, 1, false);
+  linear("qkv", 3 * d, d, c.layers, true);
+  linear("out", d, d, c.layers, true);
+  linear("ffn1", c.d_ff, d, c.layers, true);
+  linear("ffn2", d, c.d_ff, c.layers, true);
+  linear("output", c.d_out, d, 1, true);
+  // Attention per (window, head), and the relative-position term q R^T over all rows.
+  add("attention_qk", bh, t, t, dh, false, true, c.layers);
+  add("attention_qr", 1, bh * t, n_rel, dh, false, true, c.layers);
+  add("attention_pv", bh, t, dh, t, false, false, c.layers);
+  add("attention_dp", bh, t, t, dh, false, true, c.layers);
+  add("attention_dv", bh, t, dh, t, true, false, c.layers);
+  add("attention_dq", bh, t, dh, t, false, false, c.layers);
+  add("attention_dq_r", 1, bh * t, dh, n_rel, false, false, c.layers);
+  add("attention_dk", bh, t, dh, t, true, false, c.layers);
+  add("attention_dr", 1, n_rel, dh, bh * t, true, false, c.layers);
+  return list;
+}
 
 std::string GemmMeasurement::op() const {
   return std::string(transpose_a ? "T" : "N") + (transpose_b ? "T" : "N");

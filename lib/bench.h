@@ -82,6 +82,11 @@ struct BenchResult {
   double train_step_gemm_flops = 0;
 };
 
+// Every GEMM of one training step of `config` with `batch` windows of `frames` frames: the
+// Linear layers' forward (x W^T) and backward (dy W, dy^T x) products and the attention's, in
+// the layers' calling conventions, `per_step` counting the calls of each shape.
+std::vector<GemmMeasurement> StepGemms(const ModelConfig& config, int64_t batch, int64_t frames);
+
 // Throws silk::Error for bad options (unknown preset or section, sizes < 1).
 BenchResult RunBench(const BenchOptions& options);
 

@@ -25,8 +25,11 @@ constexpr int kMr = 12;
 constexpr int kNv = 2;
 constexpr int kNr = 16 * kNv;
 const char kDefines[] = "#define MR 12\n#define NV 2\n";
-// k beyond this is split into balanced chunks.
+// k beyond this is cut into balanced chunks; calls with fewer blocks than kSplitTiles and a long
+// k compute pieces of k side by side.
 constexpr int64_t kMaxChunk = 512;
+constexpr int64_t kSplitTiles = 32;
+
 
 int AsInt(int64_t v, const GemmCall& call) {
   if (v > INT_MAX || v < INT_MIN)
@@ -61,13 +64,26 @@ void CpuGemm(const cl::Runtime& rt, const GemmCall& call) {
   const int64_t a_i = ta ? 1 : call.oa.ld, a_k = ta ? call.oa.ld : 1;
   const int64_t b_k = tb ? 1 : call.ob.ld, b_j = tb ? call.ob.ld : 1;
   const int64_t blocks = CeilDiv(m, kMr), panels = CeilDiv(n, kNr);
-  const bool pack_a = ta;
+  // A transposed has its rows strided by its leading dimension (a new page every k step when that
+  // is large); packed, each k step reads kMr consecutive floats. It pays when the strip is read
+  // by several panels; one panel reads it once anyway (measured: packing made the per-head
+  // p^T dO products and the 81 x 32 x 20992 table gradient slower, the weight gradients faster).
+  const bool pack_a = ta && panels >= 4;
   const bool pack_b = tb || n % kNr != 0;
+  // Few blocks and a long k (the relative-position table's gradient, 81 x 32 x bh*T): k is cut
+  // into `parts` pieces computed side by side (as the batch dimension) into partial sums, which
+  // one more kernel adds into C.
+  const int64_t tiles = blocks * panels * batch;
+  const bool split = !call.batched && tiles < kSplitTiles && k >= 4 * kMaxChunk;
+  const int64_t parts = split ? std::min(CeilDiv(k, kMaxChunk / 2), CeilDiv(kSplitTiles, tiles)) : 1;
+  const int64_t part_length = CeilDiv(k, parts);
+
   const int64_t a_floats = pack_a ? batch * blocks * k * kMr : 0;
   const int64_t b_floats = pack_b ? batch * panels * k * kNr : 0;
+  const int64_t partial_floats = split ? CeilDiv(k, part_length) * m * n : 0;
+  const int64_t scratch_floats = a_floats + b_floats + partial_floats;
   cl::Buffer scratch;
-  if (a_floats + b_floats > 0)
-    scratch = rt.Scratch(static_cast<size_t>(a_floats + b_floats) * sizeof(float));
+  if (scratch_floats > 0) scratch = rt.Scratch(static_cast<size_t>(scratch_floats) * sizeof(float));
 
   // The block kernel's view of each operand (see gemm_block in cl_kernels/gemm_cpu.cl).
   struct View {
@@ -91,22 +107,49 @@ void CpuGemm(const cl::Runtime& rt, const GemmCall& call) {
   }
 
   cl::Kernel kernel = rt.GetKernel("gemm_cpu.cl", "gemm_block", kDefines);
+  // One launch over (panels, blocks, count): k steps k0 .. k0 + length - 1 of each operand; the
+  // third dimension advances by the views' batch strides.
+  auto launch = [&](const View& a_view, const View& b_view, int64_t k0, int64_t length,
+                    int64_t count, float beta, const cl::Buffer& c, int64_t c_offset, int64_t ldc,
+                    int64_t c_batch, float alpha) {
+    kernel.SetArgs(AsInt(m, call), AsInt(n, call), AsInt(length, call), alpha, beta,
+                   a_view.buffer, AsInt(a_view.offset + k0 * a_view.step_k, call),
+                   AsInt(a_view.row_or_col, call), AsInt(a_view.step_k, call),
+                   AsInt(a_view.panel, call), static_cast<cl_long>(a_view.batch), b_view.buffer,
+                   AsInt(b_view.offset + k0 * b_view.step_k, call), AsInt(b_view.step_k, call),
+                   AsInt(b_view.panel, call), static_cast<cl_long>(b_view.batch), c,
+                   AsInt(c_offset, call), AsInt(ldc, call), static_cast<cl_long>(c_batch));
+    rt.queue().Enqueue(kernel,
+                       {static_cast<size_t>(panels), static_cast<size_t>(blocks),
+                        static_cast<size_t>(count)},
+                       {1, 1, 1});
+  };
+
+  if (split) {
+    // The full-length parts in one launch (part s starts at k step s * part_length), the rest,
+    // if any, in a second; then C = alpha * (their sum) + beta * C.
+    const int64_t full = k / part_length, rest = k - full * part_length;
+    View a_parts = av, b_parts = bv;
+    a_parts.batch = part_length * av.step_k;
+    b_parts.batch = part_length * bv.step_k;
+    const int64_t partial = a_floats + b_floats;
+    launch(a_parts, b_parts, 0, part_length, full, 0.0f, scratch, partial, n, m * n, 1.0f);
+    if (rest)
+      launch(av, bv, full * part_length, rest, 1, 0.0f, scratch, partial + full * m * n, n, m * n,
+             1.0f);
+    cl::Kernel sum = rt.GetKernel("gemm_cpu.cl", "sum_split_k", kDefines);
+    sum.SetArgs(scratch, AsInt(partial, call), AsInt(full + (rest ? 1 : 0), call), AsInt(m, call),
+                AsInt(n, call), call.alpha, call.beta, call.c.buffer, AsInt(call.c.offset, call),
+                AsInt(call.oc.ld, call));
+    rt.Launch2D(sum, static_cast<size_t>(n), static_cast<size_t>(m));
+    return;
+  }
+  // Long k in chunks, one after the other: a chunk's panels stay in cache for all its blocks.
   const int64_t chunks = CeilDiv(k, kMaxChunk);
   const int64_t chunk = CeilDiv(CeilDiv(k, chunks), 16) * 16;
   for (int64_t k0 = 0; k0 < k; k0 += chunk) {
-    const int64_t length = std::min(chunk, k - k0);
-    kernel.SetArgs(AsInt(m, call), AsInt(n, call), AsInt(length, call), call.alpha,
-                   k0 == 0 ? call.beta : 1.0f, av.buffer, AsInt(av.offset + k0 * av.step_k, call),
-                   AsInt(av.row_or_col, call), AsInt(av.step_k, call), AsInt(av.panel, call),
-                   static_cast<cl_long>(av.batch), bv.buffer,
-                   AsInt(bv.offset + k0 * bv.step_k, call), AsInt(bv.step_k, call),
-                   AsInt(bv.panel, call), static_cast<cl_long>(bv.batch), call.c.buffer,
-                   AsInt(call.c.offset, call), AsInt(call.oc.ld, call),
-                   static_cast<cl_long>(call.oc.batch_stride));
-    rt.queue().Enqueue(kernel,
-                       {static_cast<size_t>(panels), static_cast<size_t>(blocks),
-                        static_cast<size_t>(batch)},
-                       {1, 1, 1});
+    launch(av, bv, k0, std::min(chunk, k - k0), batch, k0 == 0 ? call.beta : 1.0f, call.c.buffer,
+           call.c.offset, call.oc.ld, call.oc.batch_stride, call.alpha);
   }
 }
 

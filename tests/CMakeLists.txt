@@ -19,12 +19,27 @@ foreach(src IN LISTS SILK_TEST_SOURCES)
   if(tier STREQUAL "cli")
     add_dependencies(${name} silk)
   endif()
-  gtest_discover_tests(${name}
-    DISCOVERY_TIMEOUT 60
-    # Tests of one binary share its scratch files and run one at a time (RESOURCE_LOCK);
-    # different binaries still run in parallel.
-    PROPERTIES LABELS ${tier}
-               RESOURCE_LOCK ${name}
-               ENVIRONMENT "POCL_CACHE_DIR=${SILK_POCL_CACHE};SILK_DEVICE=")
+  # The cl tier and the training CLI tests (resume = uninterrupted) run once per GEMM backend
+  # (lib/gemm.h), named with a suffix: Test.Name.cpu, Test.Name.clblast.
+  if(tier STREQUAL "cl" OR name STREQUAL "cli_train_test")
+    set(backends cpu clblast)
+  else()
+    set(backends auto)
+  endif()
+  foreach(backend IN LISTS backends)
+    if(backend STREQUAL "auto")
+      set(suffix "")
+    else()
+      set(suffix ".${backend}")
+    endif()
+    gtest_discover_tests(${name}
+      DISCOVERY_TIMEOUT 60
+      TEST_SUFFIX "${suffix}"
+      # Tests of one binary share its scratch files and run one at a time (RESOURCE_LOCK);
+      # different binaries still run in parallel.
+      PROPERTIES LABELS ${tier}
+                 RESOURCE_LOCK ${name}
+                 ENVIRONMENT "POCL_CACHE_DIR=${SILK_POCL_CACHE};SILK_DEVICE=;SILK_GEMM=${backend}")
+  endforeach()
 endforeach()
 file(MAKE_DIRECTORY ${CMAKE_BINARY_DIR}/test-tmp)
