@@ -92,6 +92,25 @@ Vec3 AnyPerpendicular(const Vec3& u) {
   return u.cross(axis).normalized();
 }
 
+// Distance from the mid joint to the line root -> end of a triangle with sides l1 (root-mid),
+// l2 (mid-end) and d (root-end, within [|l1 - l2|, l1 + l2]): Heron's formula with the
+// factors as differences of the sides, which stays accurate at a straight or folded limb,
+// where l1^2 - along^2 (or the arccosine of the law of cosines) cancels.
+double TriangleHeight(double l1, double l2, double d) {
+  const double product = (l1 + l2 - d) * (d + l1 - l2) * (d - l1 + l2) * (l1 + l2 + d);
+  return std::sqrt(std::max(0.0, product)) / (2.0 * d);
+}
+
+// How far the solved root -> end distance stays from the target's, given `difference` =
+// current minus target distance: all of it while within `tolerance` (the knee angle is kept),
+// blending linearly to 0 at 2 x `tolerance` (the target distance is met).
+double DistanceSlack(double difference, double tolerance) {
+  const double size = std::abs(difference);
+  if (size <= tolerance) return difference;
+  if (size >= 2.0 * tolerance) return 0.0;
+  return std::copysign(2.0 * tolerance - size, difference);
+}
+
 // Smallest rotation taking direction `from` onto direction `to`.
 Mat3 RotationBetween(const Vec3& from, const Vec3& to) {
   return Quat::FromTwoVectors(from, to).toRotationMatrix();
@@ -144,11 +163,12 @@ std::vector<IkChain> ParseIkChains(const Skeleton& skeleton, const std::string& 
 }
 
 void SolveTwoBoneIk(const Skeleton& skeleton, const IkChain& chain, const Vec3& target,
-                    const Vec3& pole, GlobalPose& pose) {
+                    const Vec3& pole, GlobalPose& pose, double tolerance) {
   const int joints = skeleton.joint_count();
   const Vec3 a = pose.position[chain.root];
   const Vec3 b = pose.position[chain.mid];
   const Vec3 c = pose.position[chain.end];
+  if ((c - target).norm() <= tolerance) return;  // already met: the limb stays as FK gives it
   const double l1 = (b - a).norm();
   const double l2 = (c - b).norm();
   if (l1 <= 0.0 || l2 <= 0.0) return;  // a zero-length bone cannot bend
@@ -166,13 +186,17 @@ void SolveTwoBoneIk(const Skeleton& skeleton, const IkChain& chain, const Vec3& 
   Vec3 to_target = target - a;
   double distance = to_target.norm();
   Vec3 u = distance > 1e-12 ? Vec3(to_target / distance) : Vec3((c - a).normalized());
-  const double reach = std::clamp(distance, std::abs(l1 - l2), l1 + l2);
+  const double reach = std::clamp(distance + DistanceSlack((c - a).norm() - distance, tolerance),
+                                  std::abs(l1 - l2), l1 + l2);
   if (reach <= 1e-12) return;  // equal bones folded onto the root: any bend is a solution
   const double along = (l1 * l1 - l2 * l2 + reach * reach) / (2.0 * reach);
-  const double across = std::sqrt(std::max(0.0, l1 * l1 - along * along));
+  const double across = TriangleHeight(l1, l2, reach);
+  // The bend plane: the pole's, unless the pole is on the root-target line (within the
+  // tolerance, where its side is noise), then the current mid joint's, then any.
+  const double on_line = std::max(1e-9 * l1, tolerance);
   Vec3 bend = (pole - a) - (pole - a).dot(u) * u;
-  if (bend.norm() < 1e-9 * l1) bend = (b - a) - (b - a).dot(u) * u;
-  Vec3 v = bend.norm() < 1e-9 * l1 ? AnyPerpendicular(u) : Vec3(bend.normalized());
+  if (bend.norm() <= on_line) bend = (b - a) - (b - a).dot(u) * u;
+  Vec3 v = bend.norm() <= on_line ? AnyPerpendicular(u) : Vec3(bend.normalized());
 
   const Vec3 new_b = a + along * u + across * v;
   const Vec3 new_c = a + reach * u;
@@ -190,6 +214,22 @@ void SolveTwoBoneIk(const Skeleton& skeleton, const IkChain& chain, const Vec3& 
     pose.rotation[j] = pose.rotation[p] * relative_rotation[j];
     pose.position[j] = pose.position[p] + pose.rotation[p] * relative_translation[j];
   }
+}
+
+double IkTolerance(const Skeleton& skeleton, const IkChain& chain, const GlobalPose& pose,
+                   const double* root_space_positions, double precision) {
+  auto stored = [&](int j) {
+    return Vec3(root_space_positions[3 * j], root_space_positions[3 * j + 1],
+                root_space_positions[3 * j + 2])
+        .norm();
+  };
+  double scale = stored(chain.end);
+  int j = chain.end;
+  for (; skeleton.joints[j].parent >= 0; j = skeleton.joints[j].parent) {
+    scale += (pose.position[j] - pose.position[skeleton.joints[j].parent]).norm();
+  }
+  scale += stored(j);
+  return kIkToleranceUlps * precision * scale;
 }
 
 }  // namespace silk

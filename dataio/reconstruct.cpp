@@ -89,9 +89,11 @@ Motion MotionOfPoses(const PoseMatrix& poses, const Skeleton& skeleton, double f
   for (int f = 0; f < motion.frame_count; ++f) {
     const GlobalPose predicted = GlobalPoseOfFeatures(poses.row(f).data(), joints);
     GlobalPose pose = ConsistentGlobalPose(skeleton, predicted);
+    const double* root_space_positions = poses.row(f).data() + PosePositionOffset();
     for (const IkChain& chain : options.ik_chains) {
-      SolveTwoBoneIk(skeleton, chain, predicted.position[chain.end], predicted.position[chain.mid],
-                     pose);
+      SolveTwoBoneIk(
+          skeleton, chain, predicted.position[chain.end], predicted.position[chain.mid], pose,
+          IkTolerance(skeleton, chain, pose, root_space_positions, options.value_precision));
     }
     ChannelsOfGlobalPose(skeleton, pose, previous, motion.frame(f));
     previous = motion.frame(f);

@@ -19,6 +19,10 @@ struct ReconstructOptions {
   // Channel values (one motion line) the first frame's Euler angles are chosen closest to;
   // empty: the principal solution.
   std::vector<double> seed_channels;
+  // Relative precision the poses' values were rounded to (float32 for a feature stream or a
+  // model's output); sets each chain's IK tolerance (IkTolerance). 0: IK meets every
+  // reachable target exactly.
+  double value_precision = kFloat32Precision;
 };
 
 // The global pose the BVH can express, from a predicted one: every joint takes its predicted
@@ -36,8 +40,8 @@ void ChannelsOfGlobalPose(const Skeleton& skeleton, const GlobalPose& pose, cons
 
 // Poses (frame_count x PoseSize(J)) back to a Motion with `skeleton`: per frame
 // GlobalPoseOfFeatures, ConsistentGlobalPose, IK of each chain towards the predicted end
-// position with the predicted mid joint as pole, ChannelsOfGlobalPose continuing the
-// previous frame.
+// position with the predicted mid joint as pole (within the chain's IkTolerance for
+// `options.value_precision`), ChannelsOfGlobalPose continuing the previous frame.
 Motion MotionOfPoses(const PoseMatrix& poses, const Skeleton& skeleton, double frame_time,
                      const ReconstructOptions& options = {});
 
