@@ -111,6 +111,14 @@ double DistanceSlack(double difference, double tolerance) {
   return std::copysign(2.0 * tolerance - size, difference);
 }
 
+bool HasAllPositionChannels(const Joint& joint) {
+  bool axes[3] = {false, false, false};
+  for (const Channel& c : joint.channels) {
+    if (!c.is_rotation) axes[c.axis] = true;
+  }
+  return axes[0] && axes[1] && axes[2];
+}
+
 // Smallest rotation taking direction `from` onto direction `to`.
 Mat3 RotationBetween(const Vec3& from, const Vec3& to) {
   return Quat::FromTwoVectors(from, to).toRotationMatrix();
@@ -218,17 +226,25 @@ void SolveTwoBoneIk(const Skeleton& skeleton, const IkChain& chain, const Vec3& 
 
 double IkTolerance(const Skeleton& skeleton, const IkChain& chain, const GlobalPose& pose,
                    const double* root_space_positions, double precision) {
+  // The path from the skeleton's root down to the end joint.
+  std::vector<int> path;
+  for (int j = chain.end; j >= 0; j = skeleton.joints[j].parent) path.insert(path.begin(), j);
+  // The anchor: the deepest joint of the path that, like all its ancestors, has the three
+  // position channels (ConsistentGlobalPose gives it its predicted position); else the root.
+  size_t anchor = 0;
+  while (HasAllPositionChannels(skeleton.joints[path[anchor]]) && anchor + 1 < path.size() &&
+         HasAllPositionChannels(skeleton.joints[path[anchor + 1]])) {
+    ++anchor;
+  }
   auto stored = [&](int j) {
     return Vec3(root_space_positions[3 * j], root_space_positions[3 * j + 1],
                 root_space_positions[3 * j + 2])
         .norm();
   };
-  double scale = stored(chain.end);
-  int j = chain.end;
-  for (; skeleton.joints[j].parent >= 0; j = skeleton.joints[j].parent) {
-    scale += (pose.position[j] - pose.position[skeleton.joints[j].parent]).norm();
+  double scale = stored(path[anchor]) + stored(chain.end);
+  for (size_t k = anchor + 1; k < path.size(); ++k) {
+    scale += (pose.position[path[k]] - pose.position[path[k - 1]]).norm();
   }
-  scale += stored(j);
   return kIkToleranceUlps * precision * scale;
 }
 

@@ -59,9 +59,12 @@ void SolveTwoBoneIk(const Skeleton& skeleton, const IkChain& chain, const Vec3& 
 // The tolerance for `chain` when the predicted positions and rotations (root-space, see
 // features.h) were rounded to a relative `precision` (kFloat32Precision for a stream): a bound
 // on how far the consistent pose's end joint can lie from the predicted one because of that
-// rounding, kIkToleranceUlps x precision x (|root-space position of the skeleton's root| +
-// |root-space position of the end joint| + the bone lengths of `pose` from the skeleton's root
-// to the end joint). `root_space_positions` points at the pose's 3J root-space positions.
+// rounding alone, kIkToleranceUlps x precision x (|root-space position of the anchor| +
+// |root-space position of the end joint| + the bone lengths of `pose` from the anchor to the
+// end joint). The anchor is the skeleton's root, or the deepest joint on the way to the end
+// joint that, like all joints above it, has the three position channels (its consistent
+// position is its predicted one). `root_space_positions` points at the pose's 3J root-space
+// positions.
 double IkTolerance(const Skeleton& skeleton, const IkChain& chain, const GlobalPose& pose,
                    const double* root_space_positions, double precision);
 constexpr double kIkToleranceUlps = 8.0;

@@ -40,9 +40,10 @@ struct Worst {
   std::string joint;
 };
 
-// Round trip of one file; returns its worst joint position error (cm) and where.
-Worst RoundTrip(const std::string& path, IkMode ik, FeatureRig* rig_out) {
-  const Motion original = ReadBvhFile(path);
+// Round trip of one motion; returns its worst joint position error (cm) and where. IK values
+// rounded to `precision` (ReconstructOptions::value_precision; 0: exact IK).
+Worst RoundTrip(const Motion& original, const std::string& name, IkMode ik, FeatureRig* rig_out,
+                double precision = kFloat32Precision) {
   const FeatureRig rig = DetectFeatureRig(original);
   *rig_out = rig;
   FeatureClip clip;
@@ -50,17 +51,18 @@ Worst RoundTrip(const std::string& path, IkMode ik, FeatureRig* rig_out) {
   clip.header.frame_time = original.frame_time;
   clip.header.rig = rig;
   clip.poses = PosesOf(original, rig);
-  const FeatureClip stored = ParseFeatureStream(FormatFeatureStream(clip), path + ".feat");
+  const FeatureClip stored = ParseFeatureStream(FormatFeatureStream(clip), name + ".feat");
   ReconstructOptions options;
   options.ik_chains = FindIkChains(stored.header.skeleton, ik);
+  options.value_precision = precision;
   const Motion rebuilt =
       MotionOfPoses(stored.poses, stored.header.skeleton, stored.header.frame_time, options);
-  const Motion back = ParseBvh(FormatBvh(rebuilt), path + " (rewritten)");
-  EXPECT_TRUE(back.skeleton == original.skeleton) << path;
-  EXPECT_EQ(back.frame_count, original.frame_count) << path;
-  EXPECT_NEAR(back.frame_time, original.frame_time, 1e-9) << path;
+  const Motion back = ParseBvh(FormatBvh(rebuilt), name + " (rewritten)");
+  EXPECT_TRUE(back.skeleton == original.skeleton) << name;
+  EXPECT_EQ(back.frame_count, original.frame_count) << name;
+  EXPECT_NEAR(back.frame_time, original.frame_time, 1e-9) << name;
   Worst worst;
-  worst.file = path;
+  worst.file = name;
   for (int f = 0; f < original.frame_count && f < back.frame_count; ++f) {
     const GlobalPose a = GlobalPoseOf(original, f);
     const GlobalPose b = GlobalPoseOf(back, f);
@@ -74,6 +76,10 @@ Worst RoundTrip(const std::string& path, IkMode ik, FeatureRig* rig_out) {
     }
   }
   return worst;
+}
+
+Worst RoundTrip(const std::string& path, IkMode ik, FeatureRig* rig_out) {
+  return RoundTrip(ReadBvhFile(path), path, ik, rig_out);
 }
 
 void CheckDataset(const std::string& folder, int min_files, int expected_forward_axis) {
@@ -118,6 +124,94 @@ TEST(RoundTrip, IkFindsBothLegsAndArmsOnTheRealSkeletons) {
     const Motion m = ReadBvhFile(files.front());
     EXPECT_EQ(FindIkChains(m.skeleton, IkMode::kLegs).size(), 2u) << folder;
     EXPECT_EQ(FindIkChains(m.skeleton, IkMode::kLimbs).size(), 4u) << folder;
+  }
+}
+
+// Straight limbs (issue 19): the analytic two-bone solve is singular at full extension, where
+// float32 noise in the stream moved knees by up to 0.01 cm before the IK had a tolerance.
+
+// The frames `frames` of `m` with the mid joint of every arm and leg chain straightened (its
+// rotation channels 0: thigh and shin, upper arm and forearm lie along one local axis in both
+// datasets) or bent by `degrees` about its local Z (0.1: 179.9° between the bones).
+Motion WithStraightLimbs(const Motion& m, const std::vector<int>& frames, double degrees) {
+  Motion out = m;
+  out.values.clear();
+  out.frame_count = 0;
+  const int channels = m.skeleton.channel_count();
+  const std::vector<int> offsets = m.skeleton.channel_offsets();
+  for (int f : frames) {
+    std::vector<double> line(m.frame(f), m.frame(f) + channels);
+    for (const IkChain& chain : FindIkChains(m.skeleton, IkMode::kLimbs)) {
+      const Joint& mid = m.skeleton.joints[chain.mid];
+      for (size_t c = 0; c < mid.channels.size(); ++c) {
+        if (!mid.channels[c].is_rotation) continue;
+        line[offsets[chain.mid] + c] = mid.channels[c].axis == 2 ? degrees : 0.0;
+      }
+    }
+    out.values.insert(out.values.end(), line.begin(), line.end());
+    ++out.frame_count;
+  }
+  return out;
+}
+
+struct StraightCase {
+  std::string name;
+  Motion motion;
+};
+
+void CheckStraightCases(const std::string& label, const std::vector<StraightCase>& cases,
+                        int expected_forward_axis) {
+  for (IkMode ik : {IkMode::kLegs, IkMode::kLimbs}) {
+    Worst worst, exact_worst;
+    for (const StraightCase& c : cases) {
+      FeatureRig rig;
+      const Worst w = RoundTrip(c.motion, c.name, ik, &rig);
+      EXPECT_LT(w.error, 1e-3) << c.name << " frame " << w.frame << " joint " << w.joint;
+      EXPECT_EQ(rig.forward_axis, expected_forward_axis) << c.name;
+      if (w.error > worst.error) worst = w;
+      const Worst exact = RoundTrip(c.motion, c.name, ik, &rig, /*precision=*/0.0);
+      if (exact.error > exact_worst.error) exact_worst = exact;
+    }
+    std::printf(
+        "[ straight ] %-22s --ik %-5s worst joint position error %.3g cm (%s, frame %d, %s); "
+        "exact IK %.3g cm\n",
+        label.c_str(), ik == IkMode::kLegs ? "legs" : "limbs", worst.error,
+        fs::path(worst.file).filename().c_str(), worst.frame, worst.joint.c_str(),
+        exact_worst.error);
+  }
+}
+
+// Our own 31-joint CMU-named clips (tests/data/README.md): a T-pose, a walk with straight and
+// 179.9° knees, 120 fps.
+TEST(RoundTrip, StraightLimbFixtures) {
+  std::vector<StraightCase> cases;
+  for (const std::string name : {"cmu-like-tpose.bvh", "straight-leg-walk.bvh"}) {
+    const std::string path = std::string(SILK_SOURCE_DIR) + "/tests/data/" + name;
+    cases.push_back({path, ReadBvhFile(path)});
+    EXPECT_EQ(FindIkChains(cases.back().motion.skeleton, IkMode::kLimbs).size(), 4u) << name;
+  }
+  CheckStraightCases("tests/data", cases, /*+Z*/ 2);
+}
+
+// Frames of the real data (the first frame, a T-pose in LaFAN1, the last, and 20 in between
+// of the first two files of each folder) with straightened and 179.9° knees and elbows.
+TEST(RoundTrip, StraightenedLimbsOfTheRealData) {
+  for (const auto& [folder, forward] : std::vector<std::pair<std::string, int>>{
+           {"lafan1", 1}, {"lafan1-excerpts", 1}, {"bandai-namco-1", 2}}) {
+    std::vector<std::string> files = BvhFiles(folder);
+    if (files.empty()) GTEST_SKIP() << "no data in " << SILK_SHARED_DATA << "/" << folder;
+    files.resize(std::min<size_t>(files.size(), 2));
+    std::vector<StraightCase> cases;
+    for (const std::string& path : files) {
+      const Motion m = ReadBvhFile(path);
+      std::vector<int> frames;
+      for (int k = 0; k <= 21; ++k) frames.push_back(k * (m.frame_count - 1) / 21);
+      for (double degrees : {0.0, 0.1}) {
+        cases.push_back({path + (degrees == 0 ? " straight" : " 179.9"),
+                         WithStraightLimbs(m, frames, degrees)});
+      }
+    }
+    CheckStraightCases(folder, cases, forward);
   }
 }
 

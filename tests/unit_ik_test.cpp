@@ -309,6 +309,20 @@ TEST(IkStraight, ToleranceIsEightUlpsOfTheStoredMagnitudes) {
   EXPECT_NEAR(IkTolerance(s, kLeftLeg, pose, positions.data(), kFloat32Precision),
               8.0 * std::ldexp(1.0, -24) * (root.norm() + foot.norm() + bones), 1e-15);
   EXPECT_EQ(IkTolerance(s, kLeftLeg, pose, positions.data(), 0.0), 0.0);
+  // With position channels on every joint down to the foot (as in Bandai Namco), the foot of
+  // the consistent pose is the predicted one: only the foot's own rounding is left, twice.
+  Skeleton six = s;
+  for (int j = 1; j <= 3; ++j) {
+    six.joints[j].channels.insert(six.joints[j].channels.begin(),
+                                  {Channel{false, 0}, Channel{false, 1}, Channel{false, 2}});
+  }
+  EXPECT_NEAR(IkTolerance(six, kLeftLeg, pose, positions.data(), kFloat32Precision),
+              8.0 * std::ldexp(1.0, -24) * 2 * foot.norm(), 1e-15);
+  // Down to the hip only: the anchor is the hip, the bones below it count.
+  six.joints[2].channels.erase(six.joints[2].channels.begin(), six.joints[2].channels.begin() + 3);
+  positions[3 + 0] = 8.0;  // the hip's root-space position
+  EXPECT_NEAR(IkTolerance(six, kLeftLeg, pose, positions.data(), kFloat32Precision),
+              8.0 * std::ldexp(1.0, -24) * (8.0 + foot.norm() + 42.137 + 41.071), 1e-15);
 }
 
 // A motion of StraightLegs frames: the T-pose, straight legs swinging, knees at 179.9°, bent.
