@@ -45,7 +45,8 @@ int Run(const Args& args) {
     if (!vm.count("forward")) rig = DetectFeatureRig(motion, pelvis);
   } else if (vm.count("forward")) {
     rig.pelvis = FindPelvisJoint(motion.skeleton);
-    if (rig.pelvis < 0) throw Error(input + ": no pelvis joint found by name; give --pelvis");
+    if (rig.pelvis < 0)
+      throw Error(input + ": no pelvis joint found by name; give it with --pelvis NAME");
   } else {
     rig = DetectFeatureRig(motion);
   }

@@ -37,6 +37,11 @@ int FindByNames(const Skeleton& skeleton, const std::vector<std::string>& candid
   return -1;
 }
 
+// The way out of a failed detection, appended to its one-line error.
+const char kRigHint[] =
+    "; name the pelvis and the pelvis-local axis the character faces with silk bvh2feat "
+    "--pelvis NAME --forward AXIS (AXIS one of +X -X +Y -Y +Z -Z; see docs/features.md)";
+
 }  // namespace
 
 int FindPelvisJoint(const Skeleton& skeleton) {
@@ -113,7 +118,9 @@ Trajectory TrajectoryOfPose(const double* pose) {
 FeatureRig DetectFeatureRig(const Motion& motion) {
   const int pelvis = FindPelvisJoint(motion.skeleton);
   if (pelvis < 0) {
-    throw Error("feature rig: no pelvis joint (no Hips/pelvis name, no joint with two children)");
+    throw Error(std::string("feature rig: no pelvis joint (no joint named Hips, Pelvis, Hip or "
+                            "Bip01_Pelvis, no joint with two children)") +
+                kRigHint);
   }
   return DetectFeatureRig(motion, pelvis);
 }
@@ -128,9 +135,10 @@ FeatureRig DetectFeatureRig(const Motion& motion, int pelvis) {
   int left = -1;
   int right = -1;
   if (!FindLeftRight(skeleton, &left, &right)) {
-    throw Error(
-        "feature rig: cannot find left and right hips or shoulders by name (LeftUpLeg/RightUpLeg, "
-        "UpperLeg_L/UpperLeg_R, lfemur/rfemur, LeftArm/RightArm, ...) to decide the forward axis");
+    throw Error(std::string("feature rig: cannot find left and right hips or shoulders by name "
+                            "(LeftUpLeg/RightUpLeg, UpperLeg_L/UpperLeg_R, lfemur/rfemur, "
+                            "LeftArm/RightArm, ...) to decide the forward axis") +
+                kRigHint);
   }
   if (motion.frame_count <= 0) throw Error("feature rig: the motion has no frames");
   // Only upright frames vote (head within 26 degrees of vertical above the pelvis), so that
@@ -158,13 +166,15 @@ FeatureRig DetectFeatureRig(const Motion& motion, int pelvis) {
     sum += local;
     ++used;
   }
-  if (used == 0) throw Error("feature rig: left and right hips coincide in every frame");
+  if (used == 0) {
+    throw Error(std::string("feature rig: left and right hips coincide in every frame") + kRigHint);
+  }
   Vec3 mean = total_weight > 0.0 ? Vec3(weighted_sum / total_weight) : Vec3(sum / used);
   Eigen::Index axis = 0;
   mean.cwiseAbs().maxCoeff(&axis);
   if (std::abs(mean[axis]) < 0.5) {
     throw Error("feature rig: no pelvis axis is consistently forward (best |mean cos| " +
-                std::to_string(std::abs(mean[axis])) + " < 0.5)");
+                std::to_string(std::abs(mean[axis])) + " < 0.5)" + kRigHint);
   }
   rig.forward_axis = static_cast<int>(axis);
   rig.forward_sign = mean[axis] > 0 ? 1 : -1;

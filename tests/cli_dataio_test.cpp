@@ -203,5 +203,76 @@ TEST_F(CliDataio, BadInputFailsCleanly) {
   ExpectCleanFailure(kSilk + " info " + (bad / "cut.feat").string(), out);
 }
 
+// Issue 19: our straight-limb clips (tests/data/README.md) through the real pipe with the
+// default IK: within the 1e-3 cm (the exact two-bone solve moved them by up to 0.011 cm).
+TEST(CliStraightLimbs, RoundTripThroughPipesWithDefaultIk) {
+  fs::create_directories(kTmp);
+  for (const std::string name : {"cmu-like-tpose.bvh", "straight-leg-walk.bvh"}) {
+    const fs::path in = fs::path(SILK_SOURCE_DIR) / "tests" / "data" / name;
+    const fs::path out = kTmp / ("piped_" + name);
+    Result r =
+        Shell(kSilk + " bvh2feat " + in.string() + " | " + kSilk + " feat2bvh > " + out.string());
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const double e = MaxPositionError(ReadBvhFile(in.string()), ReadBvhFile(out.string()));
+    std::printf("[ cli pipe ] %s: worst joint position error %.3g cm\n", name.c_str(), e);
+    EXPECT_LT(e, 1e-3);
+  }
+}
+
+// Skeletons without recognised hips or shoulders: bvh2feat refuses them in one line that says
+// how to go on, and --pelvis NAME --forward AXIS round-trips them.
+TEST(CliRig, UnrecognisedRigSaysHowToProceedAndTheWayOutRoundTrips) {
+  const fs::path dir = kTmp / "rig";
+  fs::create_directories(dir);
+  // Hips, Spine, Head and one LeftLeg: a pelvis by name, but no left/right pair.
+  const std::string torso =
+      "HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n"
+      "  CHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation\n"
+      "  JOINT Spine\n  {\n    OFFSET 0 12.5 0.3\n    CHANNELS 3 Zrotation Yrotation Xrotation\n"
+      "    JOINT Head\n    {\n      OFFSET 0 45.25 1.5\n"
+      "      CHANNELS 3 Zrotation Yrotation Xrotation\n"
+      "      End Site\n      {\n        OFFSET 0 10 0\n      }\n    }\n  }\n"
+      "  JOINT LeftLeg\n  {\n    OFFSET 9.3 -4.1 0\n    CHANNELS 3 Zrotation Yrotation Xrotation\n"
+      "    End Site\n    {\n      OFFSET 0 -80.7 0\n    }\n  }\n}\n"
+      "MOTION\nFrames: 3\nFrame Time: 0.033333\n"
+      "312.5 91.25 -140.75 1.5 20 -2 0 0 3 0 0 -4 0 0 12\n"
+      "313.75 91.5 -139.25 2.5 22 -1 0 1 4 0 0 -3 0 1 -8\n"
+      "315.125 91.75 -137.5 3.5 24 0 1 2 5 0 1 -2 0 2 -25\n";
+  // A prop or camera: one joint, rotations listed before positions, no children.
+  const std::string camera =
+      "HIERARCHY\nROOT Camera\n{\n  OFFSET 0 0 0\n"
+      "  CHANNELS 6 Zrotation Xrotation Yrotation Xposition Yposition Zposition\n"
+      "  End Site\n  {\n    OFFSET 0 0 -1\n  }\n}\n"
+      "MOTION\nFrames: 2\nFrame Time: 0.041667\n"
+      "0.5 -10 35 250.75 160.5 -420.25\n"
+      "0.75 -11 36.5 251.5 160.25 -418.5\n";
+  WriteFileAtomically((dir / "torso.bvh").string(), torso);
+  WriteFileAtomically((dir / "camera.bvh").string(), camera);
+  const fs::path out = dir / "out.feat";
+  for (const auto& [name, pelvis] : std::vector<std::pair<std::string, std::string>>{
+           {"torso.bvh", "Hips"}, {"camera.bvh", "Camera"}}) {
+    const std::string in = (dir / name).string();
+    fs::remove(out);
+    Result r = Shell(kSilk + " bvh2feat " + in + " -o " + out.string());
+    EXPECT_NE(r.exit_code, 0) << name;
+    EXPECT_EQ(Lines(r.err), 1) << r.err;
+    EXPECT_NE(r.err.find("error"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("--pelvis NAME --forward AXIS"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("+X -X +Y -Y +Z -Z"), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(out)) << name;
+    std::printf("[ cli rig  ] %s: %s", name.c_str(), r.err.c_str());
+    // The way out it names, through the pipe with the default IK (no legs found: none run).
+    const fs::path back = dir / ("back_" + name);
+    r = Shell(kSilk + " bvh2feat " + in + " --pelvis " + pelvis + " --forward +Z | " + kSilk +
+              " feat2bvh -o " + back.string());
+    ASSERT_EQ(r.exit_code, 0) << name << ": " << r.err;
+    EXPECT_EQ(r.err, "");
+    const Motion original = ReadBvhFile(in);
+    const Motion rebuilt = ReadBvhFile(back.string());
+    EXPECT_TRUE(rebuilt.skeleton == original.skeleton) << name;
+    EXPECT_LT(MaxPositionError(original, rebuilt), 1e-4) << name;
+  }
+}
+
 }  // namespace
 }  // namespace silk
