@@ -35,21 +35,32 @@ TEST(CliBench, TinyJsonHasEveryMeasurement) {
   EXPECT_EQ(j.at("config").at("d_out"), 9 * 22 + 4);
   EXPECT_EQ(j.at("statistic"), "median");
 
+  // Every GEMM of a training step (6 Linear layers x forward, dx (not for the input layer), dW;
+  // 9 attention products), each timed with both backends.
   const auto& gemms = j.at("gemm");
-  ASSERT_EQ(gemms.size(), 6u);
-  EXPECT_EQ(gemms[0].at("name"), "qkv");
-  EXPECT_EQ(gemms[0].at("m"), 64 * 41);
-  EXPECT_EQ(gemms[0].at("n"), 3 * 64);
-  EXPECT_EQ(gemms[0].at("k"), 64);
-  EXPECT_EQ(gemms[4].at("name"), "attention_qk");
-  EXPECT_EQ(gemms[4].at("batch"), 64 * 4);  // batch x heads
+  ASSERT_EQ(gemms.size(), 6u * 3 - 1 + 9);
+  EXPECT_EQ(gemms[0].at("name"), "input");
+  EXPECT_EQ(gemms[2].at("name"), "qkv");
+  EXPECT_EQ(gemms[2].at("op"), "NT");
+  EXPECT_EQ(gemms[2].at("m"), 64 * 41);
+  EXPECT_EQ(gemms[2].at("n"), 3 * 64);
+  EXPECT_EQ(gemms[2].at("k"), 64);
+  EXPECT_EQ(gemms[2].at("per_step"), 2);  // layers
+  EXPECT_EQ(gemms[4].at("name"), "qkv.dw");
+  EXPECT_EQ(gemms[4].at("op"), "TN");
+  EXPECT_EQ(gemms[4].at("k"), 64 * 41);
+  EXPECT_EQ(gemms[17].at("name"), "attention_qk");
+  EXPECT_EQ(gemms[17].at("batch"), 64 * 4);  // batch x heads
   for (const auto& g : gemms) {
-    const double seconds = g.at("seconds"), gflops = g.at("gflops");
-    ASSERT_GT(seconds, 0.0) << g.dump();
     const double flops = 2.0 * g.at("batch").get<double>() * g.at("m").get<double>() *
                          g.at("n").get<double>() * g.at("k").get<double>();
-    EXPECT_NEAR(gflops, flops / seconds * 1e-9, 1e-6 * gflops) << g.dump();
+    for (const char* backend : {"cpu", "clblast"}) {
+      const double seconds = g.at("seconds").at(backend), gflops = g.at("gflops").at(backend);
+      ASSERT_GT(seconds, 0.0) << g.dump();
+      EXPECT_NEAR(gflops, flops / seconds * 1e-9, 1e-6 * gflops) << g.dump();
+    }
   }
+  EXPECT_EQ(j.at("gemm_backend"), "cpu");  // auto on PoCL's CPU device
 
   const double forward = j.at("forward_seconds"), train = j.at("train_step_seconds");
   const double fill_1 = j.at("fill_1_seconds"), fill_batch = j.at("fill_batch_seconds");
@@ -97,6 +108,25 @@ TEST(CliBench, BadOptionsFailWithOneLine) {
   r = RunBench("--preset tiny --only warp");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("unknown section 'warp'"), std::string::npos) << r.err;
+  r = RunBench("--preset tiny --gemm eigen");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_TRUE(r.out.empty());
+  EXPECT_EQ(r.err, "silk bench: error: --gemm 'eigen': expected auto, clblast or cpu\n") << r.err;
+  r = RunBench("--preset tiny --only gemm --gemm-backends cpu,blas");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("unknown GEMM backend 'blas'"), std::string::npos) << r.err;
+  r = silk::test::RunShell("SILK_GEMM=fast $SILK bench --preset tiny --only fill", kStderr);
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("unknown GEMM backend 'fast' in SILK_GEMM"), std::string::npos) << r.err;
+}
+
+TEST(CliBench, GemmOptionChoosesTheModelsBackend) {
+  for (const char* backend : {"cpu", "clblast"}) {
+    const Result r = RunBench(std::string("--preset tiny --repeats 1 --batch 2 --only fill --json "
+                                          "--gemm ") + backend);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_EQ(nlohmann::json::parse(r.out).at("gemm_backend"), backend);
+  }
 }
 
 }  // namespace
