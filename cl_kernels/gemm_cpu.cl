@@ -94,7 +94,7 @@ __kernel void gemm_block(int m, int n, int k, float alpha, float beta, __global 
   const int rows = min(MR, m - i0), cols = min(NR, n - j0);
 #pragma unroll
   for (int r = 0; r < MR; ++r) {
-    if (r >= rows) break;
+    if (r >= rows) continue;
     __global float* out = C + (long)r * ldc;
     if (cols == NR) {
 #pragma unroll
@@ -112,10 +112,11 @@ __kernel void gemm_block(int m, int n, int k, float alpha, float beta, __global 
   }
 }
 
-// Split k: c[i, j] = alpha * sum over s < parts of partial[s * m * n + i * n + j] + beta * c[i, j]
+// Split k: c[i, j] = alpha * (sum over s < parts of partial[partial_off + (s m + i) n + j])
+// + beta * c[i, j]
 // (beta == 0 never reads c). One item per element.
-__kernel void sum_split_k(__global const float* partial, int partial_off, int parts, int m, int n, float alpha,
-                          float beta, __global float* c, int c_off, int ldc) {
+__kernel void sum_split_k(__global const float* partial, int partial_off, int parts, int m,
+                          int n, float alpha, float beta, __global float* c, int c_off, int ldc) {
   const int j = get_global_id(0), i = get_global_id(1);
   if (i >= m || j >= n) return;
   float sum = 0.0f;

@@ -164,6 +164,38 @@ Program::Program(const Context& context, const std::string& source, const std::s
   }
 }
 
+Program Program::FromBinary(const Context& context, const std::string& binary,
+                            const std::string& options) {
+  Program result;
+  if (binary.empty()) return result;
+  cl_device_id device = context.device();
+  const size_t length = binary.size();
+  const auto* bytes = reinterpret_cast<const unsigned char*>(binary.data());
+  cl_int status = CL_SUCCESS, err = CL_SUCCESS;
+  cl_program program =
+      clCreateProgramWithBinary(context.get(), 1, &device, &length, &bytes, &status, &err);
+  if (err != CL_SUCCESS || status != CL_SUCCESS || !program) {
+    if (program) clReleaseProgram(program);
+    return result;
+  }
+  result.handle_ = decltype(result.handle_)(program);
+  if (clBuildProgram(program, 1, &device, options.c_str(), nullptr, nullptr) != CL_SUCCESS)
+    return Program();
+  return result;
+}
+
+std::string Program::Binary() const {
+  size_t size = 0;
+  if (clGetProgramInfo(get(), CL_PROGRAM_BINARY_SIZES, sizeof size, &size, nullptr) != CL_SUCCESS ||
+      size == 0)
+    return "";
+  std::string binary(size, '\0');
+  unsigned char* data = reinterpret_cast<unsigned char*>(binary.data());
+  if (clGetProgramInfo(get(), CL_PROGRAM_BINARIES, sizeof data, &data, nullptr) != CL_SUCCESS)
+    return "";
+  return binary;
+}
+
 Kernel::Kernel(const Program& program, const char* name) : name_(name) {
   cl_int err = CL_SUCCESS;
   cl_kernel kernel = clCreateKernel(program.get(), name, &err);

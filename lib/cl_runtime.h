@@ -103,7 +103,14 @@ class Program {
   // file) with the build log: "clBuildProgram failed: CL_BUILD_PROGRAM_FAILURE for x.cl: ...".
   Program(const Context& context, const std::string& source, const std::string& options,
           const std::string& label);
+  // A program from the device binary Binary() returned in an earlier process (same device and
+  // driver); an empty Program when the driver refuses it (the caller then builds from source).
+  static Program FromBinary(const Context& context, const std::string& binary,
+                            const std::string& options);
+  // The program's device binary (CL_PROGRAM_BINARIES); empty if the driver gives none.
+  std::string Binary() const;
   cl_program get() const { return handle_.get(); }
+  explicit operator bool() const { return handle_.get() != nullptr; }
 
  private:
   internal::Handle<cl_program, clRetainProgram, clReleaseProgram> handle_;

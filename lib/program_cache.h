@@ -2,6 +2,12 @@
 
 // Programs built from embedded cl_kernels/ files, specialised by prepended #defines, built once
 // per (context, file, defines) per process and shared by everyone (thread-safe).
+//
+// Across processes, the device binary of every program built from source is kept in
+// ProgramCacheFolder() under a hash of the device, its driver version, the defines and the
+// source, and later processes build from it: a warm start compiles nothing. A file the driver
+// refuses is rebuilt from source and replaced. The first build from source in a process says so
+// on stderr in one line ("silk: compiling OpenCL kernels for DEVICE (first use; ...)").
 
 #include <string>
 
@@ -20,6 +26,10 @@ Program GetProgram(const Context& context, const std::string& file,
 // arguments right before each enqueue (one host thread per context).
 Kernel GetKernel(const Context& context, const std::string& file, const std::string& kernel_name,
                  const std::string& defines = "");
+
+// $SILK_KERNEL_CACHE ("off": no cache), else $XDG_CACHE_HOME/silk/kernels, else
+// $HOME/.cache/silk/kernels; empty when none is set.
+std::string ProgramCacheFolder();
 
 // Number of programs built so far in this process (for tests of the cache).
 int BuiltProgramCount();

@@ -5,6 +5,7 @@
 include(GoogleTest)
 file(GLOB SILK_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
 set(SILK_POCL_CACHE ${CMAKE_BINARY_DIR}/pocl-cache)
+set(SILK_KERNEL_CACHE ${CMAKE_BINARY_DIR}/kernel-cache)
 file(MAKE_DIRECTORY ${SILK_POCL_CACHE})
 foreach(src IN LISTS SILK_TEST_SOURCES)
   get_filename_component(name ${src} NAME_WE)
@@ -39,7 +40,7 @@ foreach(src IN LISTS SILK_TEST_SOURCES)
       # different binaries still run in parallel.
       PROPERTIES LABELS ${tier}
                  RESOURCE_LOCK ${name}
-                 ENVIRONMENT "POCL_CACHE_DIR=${SILK_POCL_CACHE};SILK_DEVICE=;SILK_GEMM=${backend}")
+                 ENVIRONMENT "POCL_CACHE_DIR=${SILK_POCL_CACHE};SILK_KERNEL_CACHE=${SILK_KERNEL_CACHE};SILK_DEVICE=;SILK_GEMM=${backend}")
   endforeach()
 endforeach()
 file(MAKE_DIRECTORY ${CMAKE_BINARY_DIR}/test-tmp)

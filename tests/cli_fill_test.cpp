@@ -314,5 +314,33 @@ TEST(CliFill, HelpDescribesTheGaps) {
   EXPECT_NE(r.out.find("--interp"), std::string::npos);
 }
 
+TEST(CliFill, FirstRunSaysItCompilesAndLaterRunsReuseTheCompiledKernels) {
+  // A fresh kernel cache for silk and for PoCL: the first fill compiles (one line says so), the
+  // second builds every program from the cached binaries and says nothing of it; a damaged cache
+  // file is rebuilt from source and replaced, with the same output.
+  const std::string cache = kTmp + "kernel-cache", pocl = kTmp + "pocl-cache";
+  std::system(("rm -rf '" + cache + "' '" + pocl + "'").c_str());
+  const std::string env = "SILK_KERNEL_CACHE='" + cache + "' POCL_CACHE_DIR='" + pocl + "' ";
+  const std::string fill = env + "silk fill " + kExample + " --gap 100:140 -o " + kTmp;
+  Result r = Bash(fill + "cold.bvh");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(r.err.rfind("silk: compiling OpenCL kernels for ", 0), 0u) << r.err;
+  EXPECT_NE(r.err.find("kept in " + cache + " for later runs)\n"), std::string::npos) << r.err;
+  EXPECT_EQ(LineCount(r.err), 2) << r.err;  // that line and the fill's summary
+  r = Bash(fill + "warm.bvh");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(r.err.find("compiling"), std::string::npos) << r.err;
+  EXPECT_EQ(ReadWholeFile(kTmp + "warm.bvh"), ReadWholeFile(kTmp + "cold.bvh"));
+  // Damage every cached binary: the next run compiles again and writes good ones.
+  std::system(("for f in '" + cache + "'/*.bin; do printf garbage > \"$f\"; done").c_str());
+  r = Bash(fill + "damaged.bvh");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(r.err.rfind("silk: compiling OpenCL kernels for ", 0), 0u) << r.err;
+  EXPECT_EQ(ReadWholeFile(kTmp + "damaged.bvh"), ReadWholeFile(kTmp + "cold.bvh"));
+  r = Bash(fill + "warm2.bvh");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(r.err.find("compiling"), std::string::npos) << r.err;
+}
+
 }  // namespace
 }  // namespace silk
