@@ -284,8 +284,10 @@ BenchResult RunBench(const BenchOptions& options) {
         if (out.empty()) throw Error("silk bench: empty fill output");
       });
     };
+    rt.set_weights_frozen(true);  // as silk fill: the weights are packed once
     result.fill_1_seconds = fill(1);
     result.fill_batch_seconds = fill(kFillBatchWindows);
+    rt.set_weights_frozen(false);
   }
   result.arena_reserved_bytes = static_cast<int64_t>(arena.reserved_bytes());
   result.arena_high_water_bytes = static_cast<int64_t>(arena.high_water_bytes());

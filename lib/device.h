@@ -3,6 +3,7 @@
 // Device choice and the per-process compute runtime (context + in-order queue on one device).
 
 #include <cstddef>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -67,6 +68,17 @@ class Runtime {
   GemmBackend gemm_backend() const { return gemm_backend_; }
   void set_gemm_backend(GemmBackend backend) { gemm_backend_ = backend; }
 
+  // Inference promise: while frozen, no parameter (weight) tensor changes, so GemmWeights
+  // (lib/gemm.h) may keep each weight in the GEMM kernel's packed layout and reuse it. Set by
+  // silk fill / eval after loading the model; unfreezing drops the packed copies.
+  void set_weights_frozen(bool frozen) {
+    weights_frozen_ = frozen;
+    if (!frozen) packed_weights_.clear();
+  }
+  bool weights_frozen() const { return weights_frozen_; }
+  // The packed copies, keyed by the GEMM layer (lib/gemm_cpu.cpp).
+  std::map<std::string, Buffer>& packed_weights() const { return packed_weights_; }
+
   // A cached kernel from cl_kernels/<file> (see program_cache.h).
   Kernel GetKernel(const std::string& file, const std::string& kernel_name,
                    const std::string& defines = "") const;
@@ -99,6 +111,8 @@ class Runtime {
   Queue queue_;
   mutable Buffer scratch_;
   GemmBackend gemm_backend_;
+  bool weights_frozen_ = false;
+  mutable std::map<std::string, Buffer> packed_weights_;
 };
 
 }  // namespace silk::cl

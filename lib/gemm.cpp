@@ -1,6 +1,8 @@
 #include "lib/gemm.h"
 
 #include <algorithm>
+#include <cstdint>
+#include <cstdlib>
 #include <string>
 
 #include "lib/clblast_tuning.h"
@@ -34,7 +36,7 @@ Operand Describe(const Tensor& t, int rank, const char* name, const char* routin
 }
 
 void Run(const cl::Runtime& rt, Transpose ta, Transpose tb, float alpha, const Tensor& a,
-         const Tensor& b, float beta, const Tensor& c, bool batched) {
+         const Tensor& b, float beta, const Tensor& c, bool batched, bool b_is_weight = false) {
   const char* routine = batched ? "GemmBatched" : "Gemm";
   const int rank = batched ? 3 : 2;
   const Operand oa = Describe(a, rank, "a", routine);
@@ -51,10 +53,24 @@ void Run(const cl::Runtime& rt, Transpose ta, Transpose tb, float alpha, const T
     throw Error(call.Shapes() + ": shapes do not agree");
   }
   if (m == 0 || n == 0) return;
-  if (rt.gemm_backend() == cl::GemmBackend::kCpu)
-    CpuGemm(rt, call);
-  else
+  if (rt.gemm_backend() != cl::GemmBackend::kCpu) {
     ClblastGemm(rt, call);
+  } else if (b_is_weight && rt.weights_frozen()) {
+    // The key names the weight's memory; the entry retains the weight's buffer as well, so that
+    // its cl_mem cannot be reused by another allocation while the key is in use.
+    const std::string key = std::to_string(reinterpret_cast<uintptr_t>(b.buffer.get())) + ":" +
+                            std::to_string(b.offset) + ":" + std::to_string(n) + "x" +
+                            std::to_string(k) + ":" + std::to_string(ob.ld);
+    auto& cache = rt.packed_weights();
+    auto found = cache.find(key);
+    if (found == cache.end()) {
+      found = cache.emplace(key, CpuPackB(rt, call)).first;
+      cache.emplace(key + ":source", b.buffer);
+    }
+    CpuGemm(rt, call, &found->second);
+  } else {
+    CpuGemm(rt, call);
+  }
 }
 
 }  // namespace
@@ -67,6 +83,10 @@ void Gemm(const cl::Runtime& rt, Transpose transpose_a, Transpose transpose_b, f
 void GemmBatched(const cl::Runtime& rt, Transpose transpose_a, Transpose transpose_b, float alpha,
                  const Tensor& a, const Tensor& b, float beta, const Tensor& c) {
   Run(rt, transpose_a, transpose_b, alpha, a, b, beta, c, true);
+}
+
+void GemmWeights(const cl::Runtime& rt, const Tensor& x, const Tensor& weight, const Tensor& y) {
+  Run(rt, Transpose::kNo, Transpose::kYes, 1.0f, x, weight, 0.0f, y, false, true);
 }
 
 namespace cl {

@@ -23,4 +23,9 @@ void Gemm(const cl::Runtime& rt, Transpose transpose_a, Transpose transpose_b, f
 void GemmBatched(const cl::Runtime& rt, Transpose transpose_a, Transpose transpose_b, float alpha,
                  const Tensor& a, const Tensor& b, float beta, const Tensor& c);
 
+// y (rows, n) = x (rows, k) W^T for a weight W (n, k) of a Linear layer: Gemm(kNo, kYes, 1, x,
+// W, 0, y). While rt.weights_frozen() the CPU backend packs W into its panel layout once (on the
+// first call, kept in rt.packed_weights()) and reuses it: inference skips a pack per product.
+void GemmWeights(const cl::Runtime& rt, const Tensor& x, const Tensor& weight, const Tensor& y);
+
 }  // namespace silk

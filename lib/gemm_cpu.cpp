@@ -57,7 +57,18 @@ void Pack(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer& src, in
 
 }  // namespace
 
-void CpuGemm(const cl::Runtime& rt, const GemmCall& call) {
+cl::Buffer CpuPackB(const cl::Runtime& rt, const GemmCall& call) {
+  const bool tb = call.tb == Transpose::kYes;
+  const int64_t b_k = tb ? 1 : call.ob.ld, b_j = tb ? call.ob.ld : 1;
+  const int64_t panels = CeilDiv(call.n, kNr);
+  cl::Buffer packed(rt.context(),
+                    static_cast<size_t>(call.batch * panels * call.k * kNr) * sizeof(float));
+  Pack(rt, call, call.b.buffer, call.b.offset, b_k, b_j, call.ob.batch_stride, call.k, call.n, kNr,
+       packed, 0);
+  return packed;
+}
+
+void CpuGemm(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer* packed_b) {
   const int64_t m = call.m, n = call.n, k = call.k, batch = call.batch;
   // op(A)(i, kk) = a[i * a_i + kk * a_k], op(B)(kk, j) = b[kk * b_k + j * b_j].
   const bool ta = call.ta == Transpose::kYes, tb = call.tb == Transpose::kYes;
@@ -69,7 +80,7 @@ void CpuGemm(const cl::Runtime& rt, const GemmCall& call) {
   // by several panels; one panel reads it once anyway (measured: packing made the per-head
   // p^T dO products and the 81 x 32 x 20992 table gradient slower, the weight gradients faster).
   const bool pack_a = ta && panels >= 4;
-  const bool pack_b = tb || n % kNr != 0;
+  const bool pack_b = !packed_b && (tb || n % kNr != 0);
   // Few blocks and a long k (the relative-position table's gradient, 81 x 32 x bh*T): k is cut
   // into `parts` pieces computed side by side (as the batch dimension) into partial sums, which
   // one more kernel adds into C.
@@ -98,7 +109,9 @@ void CpuGemm(const cl::Runtime& rt, const GemmCall& call) {
   } else {
     av = {call.a.buffer, call.a.offset, a_k, a_i, kMr * a_i, call.oa.batch_stride};
   }
-  if (pack_b) {
+  if (packed_b) {
+    bv = {*packed_b, 0, kNr, 1, k * kNr, panels * k * kNr};
+  } else if (pack_b) {
     Pack(rt, call, call.b.buffer, call.b.offset, b_k, b_j, call.ob.batch_stride, k, n, kNr, scratch,
          a_floats);
     bv = {scratch, a_floats, kNr, 1, k * kNr, panels * k * kNr};

@@ -28,6 +28,9 @@ struct GemmCall {
 };
 
 void ClblastGemm(const cl::Runtime& rt, const GemmCall& call);
-void CpuGemm(const cl::Runtime& rt, const GemmCall& call);
+// `packed_b`, when given, is op(B) already in the CPU kernel's panel layout (PackWeights).
+void CpuGemm(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer* packed_b = nullptr);
+// op(B) of `call` (a weight read transposed) packed into a buffer of its own.
+cl::Buffer CpuPackB(const cl::Runtime& rt, const GemmCall& call);
 
 }  // namespace silk::gemm_internal

@@ -32,6 +32,7 @@ Inbetweener::Inbetweener(const std::string& model_path, const std::string& devic
   rt_ = std::make_unique<cl::Runtime>(device);
   model_ = std::make_unique<SilkModel>(*rt_, ConfigOf(file_.meta));
   model_->ImportWeights(file_.tensors);
+  rt_->set_weights_frozen(true);  // the weights never change from here: pack them once
   arena_ = std::make_unique<Arena>(*rt_);
 }
 

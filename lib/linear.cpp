@@ -95,8 +95,7 @@ void LinearNoBiasForward(const cl::Runtime& rt, const Tensor& x, const Tensor& w
                          const Tensor& y) {
   CheckLinearShapes(x, weight, y, "LinearForward", "y");
   RequireContiguous(weight, "LinearForward", "weight");
-  Gemm(rt, Transpose::kNo, Transpose::kYes, 1.0f, AsMatrix(x, "LinearForward", "x"), weight, 0.0f,
-       AsMatrix(y, "LinearForward", "y"));
+  GemmWeights(rt, AsMatrix(x, "LinearForward", "x"), weight, AsMatrix(y, "LinearForward", "y"));
 }
 
 void LinearForward(const cl::Runtime& rt, const Tensor& x, const Tensor& weight, const Tensor& bias,
