@@ -22,6 +22,7 @@ set(SILK_SHARED_DATA "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "LaFAN1/Ban
 add_subdirectory(dataio)
 add_subdirectory(lib)
 add_subdirectory(cli)
+add_subdirectory(bench)
 
 enable_testing()
 add_subdirectory(tests)

@@ -43,6 +43,14 @@ __kernel void pack_panels(__global const float* src, int src_off, int s_k, int s
       for (int jj = jn; jj < width; ++jj) d[t * width + jj] = 0.0f;
     return;
   }
+  if (s_j == 1 && jn == width && width % 4 == 0) {  // whole rows, contiguous: 4 floats at a time
+    for (int t = 0; t < kn; ++t) {
+      __global const float* row = s + (long)t * s_k;
+      __global float* out = d + t * width;
+      for (int jj = 0; jj < width; jj += 4) vstore4(vload4(0, row + jj), 0, out + jj);
+    }
+    return;
+  }
   for (int t = 0; t < kn; ++t) {
     __global const float* row = s + (long)t * s_k;
     __global float* out = d + t * width;

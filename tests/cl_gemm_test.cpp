@@ -230,5 +230,36 @@ TEST(GemmBackends, ChoiceByNameEnvironmentAndDeviceType) {
   unsetenv("SILK_TUNING_FILE");
 }
 
+TEST(GemmBackends, FrozenWeightsArePackedOnceAndGiveTheSameProducts) {
+  const cl::GemmBackend previous = Rt().gemm_backend();
+  Rt().set_gemm_backend(cl::GemmBackend::kCpu);
+  std::vector<float> hx, hw;
+  const Tensor x = test::RandomTensor({41, 404}, 31, &hx);
+  const Tensor w = test::RandomTensor({202, 404}, 32, &hw);  // n = 202: a tail panel
+  const Tensor y = MakeTensor(Rt(), {41, 202});
+  GemmWeights(Rt(), x, w, y);
+  const std::vector<float> unfrozen = Download(Rt(), y);
+  const std::vector<double> want = test::MatMulTransB(test::ToDouble(hx), test::ToDouble(hw), 41,
+                                                      404, 202);
+  test::Report("GemmWeights 41x202x404", test::RelativeError(unfrozen, want));
+  EXPECT_LE(test::RelativeError(unfrozen, want), 1e-5);
+  EXPECT_TRUE(Rt().packed_weights().empty());  // not frozen: nothing kept
+
+  Rt().set_weights_frozen(true);
+  GemmWeights(Rt(), x, w, y);
+  const size_t kept = Rt().packed_weights().size();
+  EXPECT_EQ(kept, 2u);  // the packed copy and the retained source
+  EXPECT_TRUE(test::BitwiseEqual(Download(Rt(), y), unfrozen));
+  GemmWeights(Rt(), x, w, y);  // reused, not packed again
+  EXPECT_EQ(Rt().packed_weights().size(), kept);
+  EXPECT_TRUE(test::BitwiseEqual(Download(Rt(), y), unfrozen));
+  // Another weight (a view at an offset of the same buffer) gets its own entry.
+  GemmWeights(Rt(), x, w.Slice(0, 2, 100), y.Slice(1, 0, 100));
+  EXPECT_EQ(Rt().packed_weights().size(), kept + 2);
+  Rt().set_weights_frozen(false);
+  EXPECT_TRUE(Rt().packed_weights().empty());
+  Rt().set_gemm_backend(previous);
+}
+
 }  // namespace
 }  // namespace silk
