@@ -22,6 +22,7 @@
 #include "cli/command.h"
 #include "dataio/atomic_file.h"
 #include "dataio/error.h"
+#include "lib/bench.h"
 #include "lib/clblast_tuning.h"
 #include "lib/device.h"
 #include "lib/silk_model.h"
@@ -294,6 +295,23 @@ int Run(const Args& args) {
   const std::filesystem::path parent = std::filesystem::path(output).parent_path();
   if (!parent.empty()) std::filesystem::create_directories(parent);
   WriteFileAtomically(output, TuningFileText({entry}));
+
+  // Which GEMM backend `--gemm auto` should use on this device: every GEMM of one training step
+  // of the preset, timed with silk's CPU-device kernels and with CLBlast (with the parameters
+  // just written), the faster total recorded in the entry.
+  std::cerr << "silk tune: timing the preset's training-step GEMMs with both backends\n";
+  BenchOptions bench;
+  bench.preset = preset, bench.batch = batch, bench.frames = frames, bench.joints = joints;
+  bench.repeats = 3, bench.device = device_selector, bench.sections = {"gemm"};
+  bench.gemm_backends = {"cpu", "clblast"};
+  std::map<std::string, double> step_seconds;
+  for (const GemmMeasurement& g : RunBench(bench).gemms)
+    for (const auto& [backend, seconds] : g.seconds) step_seconds[backend] += g.per_step * seconds;
+  entry.gemm_backend = step_seconds["cpu"] <= step_seconds["clblast"] ? "cpu" : "clblast";
+  WriteFileAtomically(output, TuningFileText({entry}));
+  std::cerr << "silk tune: one training step's GEMMs take " << step_seconds["cpu"] * 1e3
+            << " ms with the cpu backend, " << step_seconds["clblast"] * 1e3
+            << " ms with clblast: --gemm auto uses " << entry.gemm_backend << " on this device\n";
   std::cerr << "silk tune: Xgemm " << xgemm.gflops << " GFLOP/s (" << xgemm.configurations
             << " configurations), XgemmDirect " << direct.gflops << " GFLOP/s ("
             << direct.configurations << "), XGEMM_MIN_INDIRECT_SIZE " << min_indirect << "; wrote "
@@ -306,7 +324,9 @@ int Run(const Args& args) {
                         {"xgemm_configurations", xgemm.configurations},
                         {"direct_gflops", direct.gflops},
                         {"direct_configurations", direct.configurations},
-                        {"kernels", entry.kernels}};
+                        {"kernels", entry.kernels},
+                        {"gemm", entry.gemm_backend},
+                        {"gemm_step_seconds", step_seconds}};
     std::cout << j.dump() << "\n";
   }
   return 0;

@@ -80,8 +80,13 @@ TEST(TuningFile, WrittenFileRoundTrips) {
   e.device = kPoclDevice;
   e.kernels["GemmRoutine"] = {{"XGEMM_MIN_INDIRECT_SIZE", 38}};
   e.kernels["XgemmDirect"] = {{"WGD", 32}, {"MDIMCD", 16}};
+  e.gemm_backend = "cpu";  // silk tune's measured choice for --gemm auto
   const std::vector<TuningEntry> back = ParseTuningFile(TuningFileText({e}), "written");
   ASSERT_EQ(back.size(), 1u);
+  EXPECT_EQ(back[0].gemm_backend, "cpu");
+  std::string text = TuningFileText({e});
+  text.replace(text.find("\"cpu\""), 5, "\"gpu\"");
+  EXPECT_THROW(ParseTuningFile(text, "bad gemm"), Error);
   EXPECT_EQ(back[0].name, e.name);
   EXPECT_EQ(back[0].device, e.device);
   EXPECT_EQ(back[0].kernels, e.kernels);
