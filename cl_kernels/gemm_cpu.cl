@@ -66,11 +66,13 @@ __kernel void pack_panels(__global const float* src, int src_off, int s_k, int s
 // B packed in NR-wide panels (b_k = NR, b_p = k_total * NR) or a row-major B whose n is a multiple
 // of NR read in place (b_k = its row stride, b_p = NR). Rows past m read row m-1 (their results
 // are not stored), so the loop has no tail; columns past n are zero in a packed B and not stored.
-// beta == 0 never reads C.
+// beta == 0 never reads C. epilogue 1 adds bias[bias_off + j] to every row as C is stored, 2 also
+// applies ReLU (the Linear layer's bias and activation, fused); 0 leaves bias unread.
 __kernel void gemm_block(int m, int n, int k, float alpha, float beta, __global const float* a,
                          int a_off, int a_i, int a_k, int a_p, long a_b, __global const float* bm,
                          int b_off, int b_k, int b_p, long b_b, __global float* c, int c_off,
-                         int ldc, long c_b) {
+                         int ldc, long c_b, __global const float* bias, int bias_off,
+                         int epilogue) {
   const int panel = get_global_id(0), block = get_global_id(1), b = get_global_id(2);
   const int i0 = block * MR, j0 = panel * NR;
   if (i0 >= m || j0 >= n) return;
@@ -109,13 +111,20 @@ __kernel void gemm_block(int m, int n, int k, float alpha, float beta, __global 
       for (int v = 0; v < NV; ++v) {
         float16 x = alpha * acc[r][v];
         if (beta != 0.0f) x = fma((float16)beta, vload16(v, out), x);
+        if (epilogue) x += vload16(v, bias + bias_off + j0);
+        if (epilogue == 2) x = fmax(x, 0.0f);
         vstore16(x, v, out);
       }
     } else {
       float t[NR];
 #pragma unroll
       for (int v = 0; v < NV; ++v) vstore16(acc[r][v], v, t);
-      for (int j = 0; j < cols; ++j) out[j] = alpha * t[j] + (beta != 0.0f ? beta * out[j] : 0.0f);
+      for (int j = 0; j < cols; ++j) {
+        float x = alpha * t[j] + (beta != 0.0f ? beta * out[j] : 0.0f);
+        if (epilogue) x += bias[bias_off + j0 + j];
+        if (epilogue == 2) x = fmax(x, 0.0f);
+        out[j] = x;
+      }
     }
   }
 }

@@ -35,8 +35,10 @@ Operand Describe(const Tensor& t, int rank, const char* name, const char* routin
   return {t.shape[rank - 2], t.shape[rank - 1], ld, rank == 3 ? t.strides[0] : 0};
 }
 
-void Run(const cl::Runtime& rt, Transpose ta, Transpose tb, float alpha, const Tensor& a,
-         const Tensor& b, float beta, const Tensor& c, bool batched, bool b_is_weight = false) {
+// Returns whether `epilogue` was applied (the CPU backend only).
+bool Run(const cl::Runtime& rt, Transpose ta, Transpose tb, float alpha, const Tensor& a,
+         const Tensor& b, float beta, const Tensor& c, bool batched, bool b_is_weight = false,
+         const gemm_internal::Epilogue& epilogue = {}) {
   const char* routine = batched ? "GemmBatched" : "Gemm";
   const int rank = batched ? 3 : 2;
   const Operand oa = Describe(a, rank, "a", routine);
@@ -52,10 +54,11 @@ void Run(const cl::Runtime& rt, Transpose ta, Transpose tb, float alpha, const T
       (batched && (a.shape[0] != batch || b.shape[0] != batch))) {
     throw Error(call.Shapes() + ": shapes do not agree");
   }
-  if (m == 0 || n == 0) return;
   if (rt.gemm_backend() != cl::GemmBackend::kCpu) {
     ClblastGemm(rt, call);
-  } else if (b_is_weight && rt.weights_frozen()) {
+    return false;
+  }
+  if (b_is_weight && rt.weights_frozen()) {
     // The key names the weight's memory; the entry retains the weight's buffer as well, so that
     // its cl_mem cannot be reused by another allocation while the key is in use.
     const std::string key = std::to_string(reinterpret_cast<uintptr_t>(b.buffer.get())) + ":" +
@@ -67,10 +70,9 @@ void Run(const cl::Runtime& rt, Transpose ta, Transpose tb, float alpha, const T
       found = cache.emplace(key, CpuPackB(rt, call)).first;
       cache.emplace(key + ":source", b.buffer);
     }
-    CpuGemm(rt, call, &found->second);
-  } else {
-    CpuGemm(rt, call);
+    return CpuGemm(rt, call, &found->second, epilogue);
   }
+  return CpuGemm(rt, call, nullptr, epilogue);
 }
 
 }  // namespace
@@ -85,8 +87,13 @@ void GemmBatched(const cl::Runtime& rt, Transpose transpose_a, Transpose transpo
   Run(rt, transpose_a, transpose_b, alpha, a, b, beta, c, true);
 }
 
-void GemmWeights(const cl::Runtime& rt, const Tensor& x, const Tensor& weight, const Tensor& y) {
-  Run(rt, Transpose::kNo, Transpose::kYes, 1.0f, x, weight, 0.0f, y, false, true);
+bool GemmWeights(const cl::Runtime& rt, const Tensor& x, const Tensor& weight, const Tensor& y,
+                 const Tensor* bias, bool relu) {
+  if (bias && (bias->numel() != y.cols() || !bias->contiguous()))
+    throw Error("GemmWeights: bias " + bias->ShapeString() + " does not match y " +
+                y.ShapeString());
+  return Run(rt, Transpose::kNo, Transpose::kYes, 1.0f, x, weight, 0.0f, y, false, true,
+             {bias, relu});
 }
 
 namespace cl {

@@ -26,6 +26,10 @@ void GemmBatched(const cl::Runtime& rt, Transpose transpose_a, Transpose transpo
 // y (rows, n) = x (rows, k) W^T for a weight W (n, k) of a Linear layer: Gemm(kNo, kYes, 1, x,
 // W, 0, y). While rt.weights_frozen() the CPU backend packs W into its panel layout once (on the
 // first call, kept in rt.packed_weights()) and reuses it: inference skips a pack per product.
-void GemmWeights(const cl::Runtime& rt, const Tensor& x, const Tensor& weight, const Tensor& y);
+// With `bias` (n), the CPU backend also adds it to every row as it stores y, then ReLU when
+// `relu`, and returns true; otherwise (no bias, or the clblast backend) it returns false and
+// the caller adds the bias.
+bool GemmWeights(const cl::Runtime& rt, const Tensor& x, const Tensor& weight, const Tensor& y,
+                 const Tensor* bias = nullptr, bool relu = false);
 
 }  // namespace silk

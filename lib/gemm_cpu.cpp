@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <climits>
 #include <string>
+#include <cstdlib>
 
 #include "lib/gemm_internal.h"
 
@@ -68,7 +69,8 @@ cl::Buffer CpuPackB(const cl::Runtime& rt, const GemmCall& call) {
   return packed;
 }
 
-void CpuGemm(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer* packed_b) {
+bool CpuGemm(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer* packed_b,
+             const Epilogue& epilogue) {
   const int64_t m = call.m, n = call.n, k = call.k, batch = call.batch;
   // op(A)(i, kk) = a[i * a_i + kk * a_k], op(B)(kk, j) = b[kk * b_k + j * b_j].
   const bool ta = call.ta == Transpose::kYes, tb = call.tb == Transpose::kYes;
@@ -124,18 +126,22 @@ void CpuGemm(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer* pack
   // third dimension advances by the views' batch strides.
   auto launch = [&](const View& a_view, const View& b_view, int64_t k0, int64_t length,
                     int64_t count, float beta, const cl::Buffer& c, int64_t c_offset, int64_t ldc,
-                    int64_t c_batch, float alpha) {
+                    int64_t c_batch, float alpha, bool with_epilogue) {
+    const int mode = !with_epilogue || !epilogue.bias ? 0 : epilogue.relu ? 2 : 1;
     kernel.SetArgs(AsInt(m, call), AsInt(n, call), AsInt(length, call), alpha, beta,
                    a_view.buffer, AsInt(a_view.offset + k0 * a_view.step_k, call),
                    AsInt(a_view.row_or_col, call), AsInt(a_view.step_k, call),
                    AsInt(a_view.panel, call), static_cast<cl_long>(a_view.batch), b_view.buffer,
                    AsInt(b_view.offset + k0 * b_view.step_k, call), AsInt(b_view.step_k, call),
                    AsInt(b_view.panel, call), static_cast<cl_long>(b_view.batch), c,
-                   AsInt(c_offset, call), AsInt(ldc, call), static_cast<cl_long>(c_batch));
-    rt.queue().Enqueue(kernel,
-                       {static_cast<size_t>(panels), static_cast<size_t>(blocks),
-                        static_cast<size_t>(count)},
-                       {1, 1, 1});
+                   AsInt(c_offset, call), AsInt(ldc, call), static_cast<cl_long>(c_batch),
+                   mode ? epilogue.bias->buffer : c, mode ? AsInt(epilogue.bias->offset, call) : 0,
+                   mode);
+    static const int lx = getenv("XL0") ? atoi(getenv("XL0")) : 1;
+    static const int ly = getenv("XL1") ? atoi(getenv("XL1")) : 1;
+    const size_t gx = (panels + lx - 1) / lx * lx, gy = (blocks + ly - 1) / ly * ly;
+    rt.queue().Enqueue(kernel, {gx, gy, static_cast<size_t>(count)},
+                       {static_cast<size_t>(lx), static_cast<size_t>(ly), 1});
   };
 
   if (split) {
@@ -146,24 +152,25 @@ void CpuGemm(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer* pack
     a_parts.batch = part_length * av.step_k;
     b_parts.batch = part_length * bv.step_k;
     const int64_t partial = a_floats + b_floats;
-    launch(a_parts, b_parts, 0, part_length, full, 0.0f, scratch, partial, n, m * n, 1.0f);
+    launch(a_parts, b_parts, 0, part_length, full, 0.0f, scratch, partial, n, m * n, 1.0f, false);
     if (rest)
       launch(av, bv, full * part_length, rest, 1, 0.0f, scratch, partial + full * m * n, n, m * n,
-             1.0f);
+             1.0f, false);
     cl::Kernel sum = rt.GetKernel("gemm_cpu.cl", "sum_split_k", kDefines);
     sum.SetArgs(scratch, AsInt(partial, call), AsInt(full + (rest ? 1 : 0), call), AsInt(m, call),
                 AsInt(n, call), call.alpha, call.beta, call.c.buffer, AsInt(call.c.offset, call),
                 AsInt(call.oc.ld, call));
     rt.Launch2D(sum, static_cast<size_t>(n), static_cast<size_t>(m));
-    return;
+    return false;
   }
   // Long k in chunks, one after the other: a chunk's panels stay in cache for all its blocks.
   const int64_t chunks = CeilDiv(k, kMaxChunk);
   const int64_t chunk = CeilDiv(CeilDiv(k, chunks), 16) * 16;
   for (int64_t k0 = 0; k0 < k; k0 += chunk) {
     launch(av, bv, k0, std::min(chunk, k - k0), batch, k0 == 0 ? call.beta : 1.0f, call.c.buffer,
-           call.c.offset, call.oc.ld, call.oc.batch_stride, call.alpha);
+           call.c.offset, call.oc.ld, call.oc.batch_stride, call.alpha, k0 + chunk >= k);
   }
+  return true;
 }
 
 }  // namespace silk::gemm_internal

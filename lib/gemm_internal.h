@@ -28,8 +28,16 @@ struct GemmCall {
 };
 
 void ClblastGemm(const cl::Runtime& rt, const GemmCall& call);
-// `packed_b`, when given, is op(B) already in the CPU kernel's panel layout (PackWeights).
-void CpuGemm(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer* packed_b = nullptr);
+// The Linear layer's bias (and ReLU) added as C is stored, for GemmWeights.
+struct Epilogue {
+  const Tensor* bias = nullptr;
+  bool relu = false;
+};
+
+// `packed_b`, when given, is op(B) already in the CPU kernel's panel layout (CpuPackB). Returns
+// whether `epilogue` was applied (not when k is split across items).
+bool CpuGemm(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer* packed_b = nullptr,
+             const Epilogue& epilogue = {});
 // op(B) of `call` (a weight read transposed) packed into a buffer of its own.
 cl::Buffer CpuPackB(const cl::Runtime& rt, const GemmCall& call);
 

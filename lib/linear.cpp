@@ -98,18 +98,30 @@ void LinearNoBiasForward(const cl::Runtime& rt, const Tensor& x, const Tensor& w
   GemmWeights(rt, AsMatrix(x, "LinearForward", "x"), weight, AsMatrix(y, "LinearForward", "y"));
 }
 
+namespace {
+
+// y = x W^T + bias, then ReLU when asked: the CPU GEMM adds them as it stores y (GemmWeights),
+// other backends in one more pass.
+void LinearBiasForward(const cl::Runtime& rt, const Tensor& x, const Tensor& weight,
+                       const Tensor& bias, const Tensor& y, bool relu, const char* op) {
+  CheckLinearShapes(x, weight, y, op, "y");
+  RequireContiguous(weight, op, "weight");
+  const Tensor y2 = AsMatrix(y, op, "y");
+  CheckBias(y2, bias, op);
+  if (!GemmWeights(rt, AsMatrix(x, op, "x"), weight, y2, &bias, relu))
+    LaunchBiasAdd(rt, y2, bias, relu);
+}
+
+}  // namespace
+
 void LinearForward(const cl::Runtime& rt, const Tensor& x, const Tensor& weight, const Tensor& bias,
                    const Tensor& y) {
-  LinearNoBiasForward(rt, x, weight, y);
-  AddBias(rt, AsMatrix(y, "LinearForward", "y"), bias);
+  LinearBiasForward(rt, x, weight, bias, y, /*relu=*/false, "LinearForward");
 }
 
 void LinearReluForward(const cl::Runtime& rt, const Tensor& x, const Tensor& weight,
                        const Tensor& bias, const Tensor& y) {
-  LinearNoBiasForward(rt, x, weight, y);
-  const Tensor y2 = AsMatrix(y, "LinearReluForward", "y");
-  CheckBias(y2, bias, "LinearReluForward");
-  LaunchBiasAdd(rt, y2, bias, /*relu=*/true);
+  LinearBiasForward(rt, x, weight, bias, y, /*relu=*/true, "LinearReluForward");
 }
 
 void LinearBackward(const cl::Runtime& rt, const Tensor& x, const Tensor& weight, const Tensor& dy,
