@@ -8,6 +8,9 @@
 // that get weight decay (weight matrices), 0 otherwise.
 
 #define SUMSQ_GROUP 256
+#ifndef ADAMW_CHUNK  // elements per work-item of adamw_step, prepended by lib/optimizer.cpp
+#error "ADAMW_CHUNK must be defined"
+#endif
 
 inline uint FindSegment(__global const uint* starts, const uint segments, const uint k) {
   uint lo = 0, hi = segments;  // starts[lo] <= k < starts[hi]
@@ -28,12 +31,18 @@ __kernel __attribute__((reqd_work_group_size(SUMSQ_GROUP, 1, 1))) void sum_squar
     const uint segments, const uint total, __global float* partials, const uint partial_offset) {
   __local float scratch[SUMSQ_GROUP];
   const uint lid = get_local_id(0);
-  const uint stride = get_global_size(0);
+  // Item i sums the contiguous elements [i * per_item, (i + 1) * per_item), walking the segments
+  // (one search per item, not per element).
+  const uint per_item = (total + get_global_size(0) - 1) / get_global_size(0);
+  const uint k0 = get_global_id(0) * per_item, k1 = min(total, k0 + per_item);
   float acc = 0.0f;
-  for (uint k = get_global_id(0); k < total; k += stride) {
-    const uint s = FindSegment(starts, segments, k);
-    const float g = grads[grad_offsets[s] + (k - starts[s])];
-    acc += g * g;
+  if (k0 < k1) {
+    uint s = FindSegment(starts, segments, k0);
+    for (uint k = k0; k < k1; ++k) {
+      while (k >= starts[s + 1]) ++s;
+      const float g = grads[grad_offsets[s] + (k - starts[s])];
+      acc += g * g;
+    }
   }
   scratch[lid] = acc;
   barrier(CLK_LOCAL_MEM_FENCE);
@@ -73,21 +82,26 @@ __kernel void adamw_step(__global float* values, __global const float* grads, __
                          const float max_norm, const float beta1, const float beta2,
                          const float eps, const float decay_factor, const float step_size,
                          const float bias2_sqrt) {
-  const uint k = get_global_id(0);
-  if (k >= total) return;
-  const uint s = FindSegment(starts, segments, k);
-  const uint local_index = k - starts[s];
+  // Item i updates elements [ADAMW_CHUNK i, ADAMW_CHUNK (i + 1)), walking the segments.
+  const uint k0 = get_global_id(0) * ADAMW_CHUNK;
+  if (k0 >= total) return;
+  const uint k1 = min(total, k0 + ADAMW_CHUNK);
   float clip = 1.0f;
   if (max_norm > 0.0f) clip = fmin(1.0f, max_norm / (sqrt(sum_sq[0]) + 1e-6f));
-  const float g = grads[grad_offsets[s] + local_index] * clip;
-  const uint st = state_offset + k;
-  float mk = m[st];
-  mk += (1.0f - beta1) * (g - mk);
-  const float vk = beta2 * v[st] + (1.0f - beta2) * g * g;
-  m[st] = mk;
-  v[st] = vk;
-  const uint vi = value_offsets[s] + local_index;
-  float p = values[vi];
-  if (decays[s]) p *= decay_factor;
-  values[vi] = p - step_size * mk / (sqrt(vk) / bias2_sqrt + eps);
+  uint s = FindSegment(starts, segments, k0);
+  for (uint k = k0; k < k1; ++k) {
+    while (k >= starts[s + 1]) ++s;
+    const uint local_index = k - starts[s];
+    const float g = grads[grad_offsets[s] + local_index] * clip;
+    const uint st = state_offset + k;
+    float mk = m[st];
+    mk += (1.0f - beta1) * (g - mk);
+    const float vk = beta2 * v[st] + (1.0f - beta2) * g * g;
+    m[st] = mk;
+    v[st] = vk;
+    const uint vi = value_offsets[s] + local_index;
+    float p = values[vi];
+    if (decays[s]) p *= decay_factor;
+    values[vi] = p - step_size * mk / (sqrt(vk) / bias2_sqrt + eps);
+  }
 }

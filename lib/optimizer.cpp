@@ -1,5 +1,7 @@
 #include "lib/optimizer.h"
 
+#include <string>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -10,6 +12,9 @@ namespace {
 constexpr const char* kFile = "optimizer.cl";
 constexpr size_t kSumSquaresGroup = 256;  // SUMSQ_GROUP in optimizer.cl
 constexpr size_t kSumSquaresGroups = 64;  // work-groups per parameter group (fixed: deterministic)
+// Elements per work-item of adamw_step (one segment search per item instead of per element).
+constexpr size_t kAdamwChunk = 16;
+const std::string kDefines = "#define ADAMW_CHUNK " + std::to_string(kAdamwChunk) + "\n";
 
 template <typename T>
 cl::Buffer UploadVector(const cl::Runtime& rt, const std::vector<T>& host) {
@@ -103,14 +108,14 @@ void AdamW::Step(float lr) {
   ++step_;
   const float max_norm = options_.max_grad_norm;
   {
-    cl::Kernel partial = rt.GetKernel(kFile, "sum_squares_partial");
+    cl::Kernel partial = rt.GetKernel(kFile, "sum_squares_partial", kDefines);
     for (size_t gi = 0; gi < groups_.size(); ++gi) {
       const Group& g = groups_[gi];
       partial.SetArgs(g.grads, g.starts, g.grad_offsets, g.segments, g.total, partials_,
                       static_cast<cl_uint>(gi * kSumSquaresGroups));
       rt.LaunchGroups(partial, kSumSquaresGroups, kSumSquaresGroup);
     }
-    cl::Kernel final_sum = rt.GetKernel(kFile, "sum_partials");
+    cl::Kernel final_sum = rt.GetKernel(kFile, "sum_partials", kDefines);
     final_sum.SetArgs(partials_, static_cast<cl_uint>(groups_.size() * kSumSquaresGroups),
                       sum_squares_);
     rt.LaunchGroups(final_sum, 1, kSumSquaresGroup);
@@ -123,12 +128,12 @@ void AdamW::Step(float lr) {
   const float bias2_sqrt = static_cast<float>(std::sqrt(bias2));
   const float decay_factor =
       static_cast<float>(1.0 - static_cast<double>(lr) * options_.weight_decay);
-  cl::Kernel update = rt.GetKernel(kFile, "adamw_step");
+  cl::Kernel update = rt.GetKernel(kFile, "adamw_step", kDefines);
   for (const Group& g : groups_) {
     update.SetArgs(g.values, g.grads, m_, v_, g.starts, g.value_offsets, g.grad_offsets, g.decays,
                    g.segments, g.total, g.state_offset, sum_squares_, max_norm, options_.beta1,
                    options_.beta2, options_.eps, decay_factor, step_size, bias2_sqrt);
-    rt.Launch1D(update, g.total);
+    rt.Launch1D(update, (g.total + kAdamwChunk - 1) / kAdamwChunk);
   }
 }
 
