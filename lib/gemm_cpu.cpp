@@ -11,7 +11,6 @@
 #include <algorithm>
 #include <climits>
 #include <string>
-#include <cstdlib>
 
 #include "lib/gemm_internal.h"
 
@@ -137,11 +136,12 @@ bool CpuGemm(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer* pack
                    AsInt(c_offset, call), AsInt(ldc, call), static_cast<cl_long>(c_batch),
                    mode ? epilogue.bias->buffer : c, mode ? AsInt(epilogue.bias->offset, call) : 0,
                    mode);
-    static const int lx = getenv("XL0") ? atoi(getenv("XL0")) : 1;
-    static const int ly = getenv("XL1") ? atoi(getenv("XL1")) : 1;
-    const size_t gx = (panels + lx - 1) / lx * lx, gy = (blocks + ly - 1) / ly * ly;
-    rt.queue().Enqueue(kernel, {gx, gy, static_cast<size_t>(count)},
-                       {static_cast<size_t>(lx), static_cast<size_t>(ly), 1});
+    // One item per work-group: PoCL runs each as plain code (local sizes 2x1, 1x2, 1x4 and 8x1
+    // measured no faster on the small train step).
+    rt.queue().Enqueue(kernel,
+                       {static_cast<size_t>(panels), static_cast<size_t>(blocks),
+                        static_cast<size_t>(count)},
+                       {1, 1, 1});
   };
 
   if (split) {
