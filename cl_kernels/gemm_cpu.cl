@@ -59,21 +59,25 @@ __kernel void pack_panels(__global const float* src, int src_off, int s_k, int s
   }
 }
 
-// Item (panel, block, b) computes C rows MR*block .. +MR-1, columns NR*panel .. +NR-1 of batch b.
 // op(A)(i, kk) = a[a_off + b * a_b + block * a_p + (i - MR*block) * a_i + kk * a_k]: a row-major
 // or transposed matrix (a_p = MR * a_i), or A packed in MR-wide panels (a_i = 1, a_k = MR,
 // a_p = k_total * MR). op(B)(kk, j) = bm[b_off + b * b_b + panel * b_p + kk * b_k + (j - NR*panel)]:
 // B packed in NR-wide panels (b_k = NR, b_p = k_total * NR) or a row-major B whose n is a multiple
 // of NR read in place (b_k = its row stride, b_p = NR). Rows past m read row m-1 (their results
 // are not stored), so the loop has no tail; columns past n are zero in a packed B and not stored.
+// Item (panel, block, b), or (block, panel, b) with blocks_first, computes C rows MR*block ..
+// +MR-1, columns NR*panel .. +NR-1 of batch b.
 // beta == 0 never reads C. epilogue 1 adds bias[bias_off + j] to every row as C is stored, 2 also
 // applies ReLU (the Linear layer's bias and activation, fused); 0 leaves bias unread.
 __kernel void gemm_block(int m, int n, int k, float alpha, float beta, __global const float* a,
                          int a_off, int a_i, int a_k, int a_p, long a_b, __global const float* bm,
                          int b_off, int b_k, int b_p, long b_b, __global float* c, int c_off,
                          int ldc, long c_b, __global const float* bias, int bias_off,
-                         int epilogue) {
-  const int panel = get_global_id(0), block = get_global_id(1), b = get_global_id(2);
+                         int epilogue, int blocks_first) {
+  // The range's dimension 0 (the one PoCL walks fastest) is the panel, or with blocks_first the
+  // block: consecutive items then share the B panel instead of the A strip.
+  const int panel = get_global_id(blocks_first ? 1 : 0), block = get_global_id(blocks_first ? 0 : 1);
+  const int b = get_global_id(2);
   const int i0 = block * MR, j0 = panel * NR;
   if (i0 >= m || j0 >= n) return;
   __global const float* A = a + a_off + b * a_b + (long)block * a_p;

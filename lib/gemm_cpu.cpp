@@ -81,6 +81,11 @@ bool CpuGemm(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer* pack
   // by several panels; one panel reads it once anyway (measured: packing made the per-head
   // p^T dO products and the 81 x 32 x 20992 table gradient slower, the weight gradients faster).
   const bool pack_a = ta && panels >= 4;
+  // Consecutive items share the operand they do not sweep: with fewer rows than columns, the
+  // A chunk (k x m) is the smaller one to sweep once per panel, each B panel staying in cache
+  // for all blocks (the weight gradients of the wide layers, 256 x 1024 x 2624); otherwise the
+  // B chunk is swept once per block.
+  const bool blocks_first = m < n;
   const bool pack_b = !packed_b && (tb || n % kNr != 0);
   // Few blocks and a long k (the relative-position table's gradient, 81 x 32 x bh*T): k is cut
   // into `parts` pieces computed side by side (as the batch dimension) into partial sums, which
@@ -135,13 +140,12 @@ bool CpuGemm(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer* pack
                    AsInt(b_view.panel, call), static_cast<cl_long>(b_view.batch), c,
                    AsInt(c_offset, call), AsInt(ldc, call), static_cast<cl_long>(c_batch),
                    mode ? epilogue.bias->buffer : c, mode ? AsInt(epilogue.bias->offset, call) : 0,
-                   mode);
+                   mode, blocks_first ? 1 : 0);
     // One item per work-group: PoCL runs each as plain code (local sizes 2x1, 1x2, 1x4 and 8x1
     // measured no faster on the small train step).
-    rt.queue().Enqueue(kernel,
-                       {static_cast<size_t>(panels), static_cast<size_t>(blocks),
-                        static_cast<size_t>(count)},
-                       {1, 1, 1});
+    const size_t first = static_cast<size_t>(blocks_first ? blocks : panels);
+    const size_t second = static_cast<size_t>(blocks_first ? panels : blocks);
+    rt.queue().Enqueue(kernel, {first, second, static_cast<size_t>(count)}, {1, 1, 1});
   };
 
   if (split) {
