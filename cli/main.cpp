@@ -1,3 +1,5 @@
+#include <unistd.h>
+
 #include <cstdio>
 #include <exception>
 #include <cstdlib>
@@ -6,6 +8,7 @@
 #include <string>
 
 #include "cli/command.h"
+#include "lib/program_cache.h"
 #include "dataio/error.h"
 
 namespace silk::cli {
@@ -95,14 +98,21 @@ int main(int argc, char** argv) {
     return 2;
   }
   silk::cli::Args args(argv + 2, argv + argc);
+  int status = 1;
   try {
-    return it->second.run(args);
+    status = it->second.run(args);
   } catch (const std::exception& e) {
     std::cout.flush();
     std::cerr << "silk " << name << ": error: " << e.what() << "\n";
-    return 1;
   } catch (...) {
     std::cerr << "silk " << name << ": error: unknown failure\n";
-    return 1;
   }
+  // Programs this command compiled from source are written to the kernel cache by a detached
+  // `silk save-kernels`, so that the next command starts without compiling.
+  if (name != "save-kernels") {
+    char self[4096];
+    const ssize_t length = readlink("/proc/self/exe", self, sizeof self - 1);
+    if (length > 0) silk::cl::SpawnBinaryCacheWriter(std::string(self, static_cast<size_t>(length)));
+  }
+  return status;
 }

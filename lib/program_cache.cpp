@@ -1,5 +1,10 @@
 #include "lib/program_cache.h"
 
+#include <fcntl.h>
+#include <spawn.h>
+#include <sys/file.h>
+#include <unistd.h>
+
 #include <chrono>
 #include <cstdint>
 #include <cstdio>
@@ -11,6 +16,8 @@
 #include <mutex>
 #include <sstream>
 #include <tuple>
+#include <utility>
+#include <vector>
 
 #include "dataio/atomic_file.h"
 #include "lib/kernel_sources.h"
@@ -25,6 +32,10 @@ struct Cache {
   std::map<std::tuple<cl_context, std::string, std::string, std::string>, Kernel> kernels;
   int built = 0;
   bool compile_announced = false;
+  struct Unsaved {
+    std::string device, file, text;
+  };
+  std::vector<Unsaved> unsaved;  // built from source, binary not yet in the cache folder
 };
 
 // Never destroyed: the OpenCL driver may already be torn down when statics are destroyed.
@@ -68,6 +79,14 @@ std::string ReadIfPresent(const std::string& path) {
   return bytes.str();
 }
 
+// The cache file of a program: named by a hash of the device, its driver and the program text.
+std::string BinaryPath(const std::string& folder, cl_device_id device, const std::string& text) {
+  return folder + "/" +
+         Hash(DeviceString(device, CL_DEVICE_NAME) + "\n" + DeviceString(device, CL_DEVICE_VERSION) +
+              "\n" + DeviceString(device, CL_DRIVER_VERSION) + "\n" + text) +
+         ".bin";
+}
+
 // Builds the program from source, or from the device binary an earlier process cached for the
 // same device, driver, source and defines (PoCL preprocesses the whole OpenCL C header on every
 // source build, ~0.1-0.3 s per program even when its own cache holds the compiled code).
@@ -75,10 +94,7 @@ Program BuildProgram(Cache& cache, const Context& context, const std::string& fi
                      const std::string& text) {
   const std::string folder = ProgramCacheFolder();
   cl_device_id device = context.device();
-  const std::string key = Hash(DeviceString(device, CL_DEVICE_NAME) + "\n" +
-                               DeviceString(device, CL_DEVICE_VERSION) + "\n" +
-                               DeviceString(device, CL_DRIVER_VERSION) + "\n" + text);
-  const std::string path = folder.empty() ? "" : folder + "/" + key + ".bin";
+  const std::string path = folder.empty() ? "" : BinaryPath(folder, device, text);
   if (!path.empty()) {
     Program cached = Program::FromBinary(context, ReadIfPresent(path), "");
     if (cached) return cached;
@@ -92,16 +108,22 @@ Program BuildProgram(Cache& cache, const Context& context, const std::string& fi
               << ")\n";
   }
   Program program(context, text, "", "cl_kernels/" + file);
-  if (!path.empty()) {
-    const std::string binary = program.Binary();
-    try {
-      std::filesystem::create_directories(folder);
-      if (!binary.empty()) WriteFileAtomically(path, binary);
-    } catch (const std::exception&) {
-      // The cache only saves time: a folder we cannot write leaves every build from source.
-    }
-  }
+  // Not saved here: asking PoCL for a program's binary makes it compile every kernel of the
+  // program at once (a cold fill took 6 s instead of 2.5 s), so SpawnBinaryCacheWriter hands
+  // the programs to a background process at exit.
+  if (!path.empty()) cache.unsaved.push_back({DeviceString(device, CL_DEVICE_NAME), file, text});
   return program;
+}
+
+void SaveBinary(const Context& context, const std::string& file, const std::string& text) {
+  const std::string folder = ProgramCacheFolder();
+  if (folder.empty()) return;
+  cl_device_id device = context.device();
+  const std::string path = BinaryPath(folder, device, text);
+  if (Program::FromBinary(context, ReadIfPresent(path), "")) return;  // another writer was first
+  const std::string binary = Program(context, text, "", "cl_kernels/" + file).Binary();
+  std::filesystem::create_directories(folder);
+  if (!binary.empty()) WriteFileAtomically(path, binary);
 }
 
 Program GetProgramLocked(Cache& cache, const Context& context, const std::string& file,
@@ -151,6 +173,56 @@ Kernel GetKernel(const Context& context, const std::string& file, const std::str
   Kernel kernel(program, kernel_name.c_str());
   cache.kernels.emplace(key, kernel);
   return kernel;
+}
+
+void SpawnBinaryCacheWriter(const std::string& executable) {
+  Cache& cache = TheCache();
+  std::vector<Cache::Unsaved> unsaved;
+  {
+    std::lock_guard<std::mutex> lock(cache.mutex);
+    unsaved.swap(cache.unsaved);
+  }
+  if (unsaved.empty() || executable.empty()) return;
+  // silk save-kernels DEVICE FILE HEX(TEXT) [FILE HEX(TEXT)]...: the texts as hex, so that any
+  // byte survives the argument vector.
+  std::vector<std::string> args = {executable, "save-kernels", unsaved.front().device};
+  for (const Cache::Unsaved& u : unsaved) {
+    if (u.device != args[2]) continue;  // one device per process in practice
+    static const char kHex[] = "0123456789abcdef";
+    std::string hex;
+    for (unsigned char c : u.text) hex += kHex[c >> 4], hex += kHex[c & 15];
+    args.push_back(u.file);
+    args.push_back(hex);
+  }
+  std::vector<char*> argv;
+  for (std::string& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  // Detached (its own session), at idle priority, with stdin/stdout/stderr on /dev/null so that
+  // a pipe the parent writes to is closed when the parent exits.
+  posix_spawn_file_actions_t actions;
+  posix_spawnattr_t attributes;
+  posix_spawn_file_actions_init(&actions);
+  for (int fd = 0; fd <= 2; ++fd)
+    posix_spawn_file_actions_addopen(&actions, fd, "/dev/null", fd == 0 ? O_RDONLY : O_WRONLY, 0);
+  posix_spawnattr_init(&attributes);
+  posix_spawnattr_setflags(&attributes, POSIX_SPAWN_SETSID);
+  pid_t pid = 0;
+  posix_spawn(&pid, executable.c_str(), &actions, &attributes, argv.data(), environ);
+  posix_spawn_file_actions_destroy(&actions);
+  posix_spawnattr_destroy(&attributes);
+}
+
+void SaveProgramBinaries(const Context& context,
+                         const std::vector<std::pair<std::string, std::string>>& programs) {
+  const std::string folder = ProgramCacheFolder();
+  if (folder.empty()) return;
+  std::filesystem::create_directories(folder);
+  // Writers take turns (several commands may end at once); a later one finds the binaries
+  // written and skips them.
+  const int lock = open((folder + "/.lock").c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (lock >= 0) flock(lock, LOCK_EX);
+  for (const auto& [file, text] : programs) SaveBinary(context, file, text);
+  if (lock >= 0) close(lock);
 }
 
 int BuiltProgramCount() {
