@@ -328,7 +328,7 @@ TEST(CliFill, FirstRunSaysItCompilesAndLaterRunsReuseTheCompiledKernels) {
   EXPECT_NE(r.err.find("kept in " + cache + " for later runs)\n"), std::string::npos) << r.err;
   EXPECT_EQ(LineCount(r.err), 2) << r.err;  // that line and the fill's summary
   // The binaries are written by a detached `silk save-kernels`: wait for it (and any other).
-  std::system("for i in $(seq 120); do pgrep -f 'silk save-kernels' > /dev/null || break; "
+  std::system("for i in $(seq 120); do pgrep -f 'silk save-kernel[s]' > /dev/null || break; "
               "sleep 0.5; done");
   r = Bash(fill + "warm.bvh");
   ASSERT_EQ(r.exit_code, 0) << r.err;
@@ -340,7 +340,7 @@ TEST(CliFill, FirstRunSaysItCompilesAndLaterRunsReuseTheCompiledKernels) {
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_EQ(r.err.rfind("silk: compiling OpenCL kernels for ", 0), 0u) << r.err;
   EXPECT_EQ(ReadWholeFile(kTmp + "damaged.bvh"), ReadWholeFile(kTmp + "cold.bvh"));
-  std::system("for i in $(seq 120); do pgrep -f 'silk save-kernels' > /dev/null || break; "
+  std::system("for i in $(seq 120); do pgrep -f 'silk save-kernel[s]' > /dev/null || break; "
               "sleep 0.5; done");
   r = Bash(fill + "warm2.bvh");
   ASSERT_EQ(r.exit_code, 0) << r.err;
