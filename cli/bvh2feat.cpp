@@ -36,6 +36,7 @@ int Run(const Args& args) {
   }
   const std::string input = vm["input"].as<std::string>();
   const Motion motion = ReadBvhFile(input);
+  CheckUtf8Names(motion.skeleton, input == "-" ? "<stdin>" : input);
   FeatureRig rig;
   if (vm.count("pelvis")) {
     const std::string name = vm["pelvis"].as<std::string>();

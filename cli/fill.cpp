@@ -153,6 +153,8 @@ int Run(const Args& args) {
 
   if (bvh_input) {
     Motion motion = ParseBvh(bytes, source_name);
+    // A model compares names through JSON; a feature stream stores them as JSON.
+    if (!interp || output_format == Format::kFeat) CheckUtf8Names(motion.skeleton, source_name);
     gaps = ValidateGaps(gaps, motion.frame_count);
     const std::vector<IkChain> chains =
         vm.count("ik-chains") ? ParseIkChains(motion.skeleton, vm["ik-chains"].as<std::string>())

@@ -5,6 +5,7 @@
 #include <string>
 
 #include "cli/command.h"
+#include "dataio/atomic_file.h"
 #include "dataio/error.h"
 
 namespace silk::cli {
@@ -82,11 +83,14 @@ int main(int argc, char** argv) {
     return 2;
   }
   silk::cli::Args args(argv + 2, argv + argc);
+  // SIGINT/SIGTERM/SIGHUP: temporaries removed, one error line, exit 128 + signal (issue 15).
+  silk::InstallTemporaryCleanup("silk " + name);
   try {
     return it->second.run(args);
   } catch (const std::exception& e) {
     std::cout.flush();
-    std::cerr << "silk " << name << ": error: " << e.what() << "\n";
+    // One line whatever user text the message echoes (names, options): newlines escaped.
+    std::cerr << "silk " << name << ": error: " << silk::Printable(e.what()) << "\n";
     return 1;
   } catch (...) {
     std::cerr << "silk " << name << ": error: unknown failure\n";

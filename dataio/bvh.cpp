@@ -15,9 +15,8 @@ namespace silk {
 
 namespace {
 
-// Deeper hierarchies than this are rejected instead of risking the parser's stack.
-constexpr int kMaxDepth = 512;
-constexpr int kMaxChannelsPerJoint = 6;
+// Deeper hierarchies than kMaxSkeletonDepth are rejected instead of risking the stack.
+constexpr int kMaxDepth = kMaxSkeletonDepth;
 
 bool IsSpace(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f'; }
 
@@ -102,7 +101,14 @@ class Lexer {
     if (!std::isfinite(value)) {
       Fail(token_line_, std::string(what) + " '" + std::string(token) + "' is not finite");
     }
+    if (!FitsFloat32(value)) Fail(token_line_, BeyondFloat32(what, token));
     return value;
+  }
+
+  // Feature streams and model files hold float32: larger finite values are refused at once.
+  static std::string BeyondFloat32(const char* what, std::string_view token) {
+    return std::string(what) + " '" + std::string(token) +
+           "' is beyond the float32 range (|v| > 3.4e38)";
   }
 
   static bool ParseNumber(std::string_view token, double* value) {
@@ -420,6 +426,7 @@ void ParseMotion(Lexer& lexer, Motion& motion) {
       if (!std::isfinite(value)) {
         lexer.Fail(line, "motion value '" + std::string(value_token) + "' is not finite");
       }
+      if (!FitsFloat32(value)) lexer.Fail(line, Lexer::BeyondFloat32("motion value", value_token));
       *out++ = value;
       ++count;
     }
@@ -454,13 +461,6 @@ void AppendFixed6(std::string& out, double value) {
   out.append(text);
 }
 
-void AppendValue(std::string& out, double value, const char* what) {
-  if (!std::isfinite(value)) {
-    throw Error(std::string("BVH writer: ") + what + " is not finite");
-  }
-  AppendFixed6(out, value);
-}
-
 // The shortest fixed-point text that reads back as `value`, with at least 6 decimals.
 std::string FrameTimeText(double value) {
   char buffer[400];
@@ -481,15 +481,17 @@ const char* ChannelName(const Channel& channel) {
   return channel.is_rotation ? kRotation[channel.axis] : kPosition[channel.axis];
 }
 
-void AppendOffset(std::string& out, const Eigen::Vector3d& offset, const std::string& joint) {
+// Offsets are checked by ValidateSkeleton.
+void AppendOffset(std::string& out, const Eigen::Vector3d& offset) {
   out += "OFFSET";
   for (int i = 0; i < 3; ++i) {
     out += ' ';
-    AppendValue(out, offset[i], ("OFFSET of joint " + joint).c_str());
+    AppendFixed6(out, offset[i]);
   }
   out += '\n';
 }
 
+// Recursive, but ValidateSkeleton has bounded the depth to kMaxSkeletonDepth.
 void AppendJoint(std::string& out, const Skeleton& skeleton,
                  const std::vector<std::vector<int>>& children, int j, int depth) {
   const Joint& joint = skeleton.joints[j];
@@ -500,13 +502,9 @@ void AppendJoint(std::string& out, const Skeleton& skeleton,
   out += '\n';
   out += indent + "{\n";
   out += indent + '\t';
-  AppendOffset(out, joint.offset, joint.name);
+  AppendOffset(out, joint.offset);
   out += indent + "\tCHANNELS " + std::to_string(joint.channels.size());
   for (const Channel& channel : joint.channels) {
-    if (channel.axis < 0 || channel.axis > 2) {
-      throw Error("BVH writer: joint " + joint.name + " has a channel with axis " +
-                  std::to_string(channel.axis));
-    }
     out += ' ';
     out += ChannelName(channel);
   }
@@ -516,7 +514,7 @@ void AppendJoint(std::string& out, const Skeleton& skeleton,
     out += indent + "\tEnd Site\n";
     out += indent + "\t{\n";
     out += indent + "\t\t";
-    AppendOffset(out, *joint.end_site, joint.name);
+    AppendOffset(out, *joint.end_site);
     out += indent + "\t}\n";
   }
   out += indent + "}\n";
@@ -538,10 +536,10 @@ Motion ReadBvhFile(const std::string& path) {
 
 std::string FormatBvh(const Motion& motion) {
   const Skeleton& skeleton = motion.skeleton;
+  // Only what the reader accepts: names, channels, depth, offsets (D1, D2 of issue 15).
+  ValidateSkeleton(skeleton, "BVH writer");
   const int joint_count = skeleton.joint_count();
   const int channel_count = skeleton.channel_count();
-  if (joint_count == 0) throw Error("BVH writer: the skeleton has no joints");
-  if (channel_count == 0) throw Error("BVH writer: the skeleton has no channels");
   if (motion.frame_count <= 0) throw Error("BVH writer: the motion has no frames");
   if (motion.values.size() != static_cast<size_t>(motion.frame_count) * channel_count) {
     throw Error("BVH writer: " + std::to_string(motion.values.size()) + " values for " +
@@ -554,10 +552,6 @@ std::string FormatBvh(const Motion& motion) {
   std::vector<std::vector<int>> children(joint_count);
   for (int j = 0; j < joint_count; ++j) {
     const int parent = skeleton.joints[j].parent;
-    if (parent >= j || parent < -1) {
-      throw Error("BVH writer: joint " + skeleton.joints[j].name +
-                  " does not come after its parent");
-    }
     if (parent >= 0) children[parent].push_back(j);
   }
   std::string out;
@@ -573,9 +567,9 @@ std::string FormatBvh(const Motion& motion) {
     const double* values = motion.frame(f);
     for (int c = 0; c < channel_count; ++c) {
       if (c > 0) out += ' ';
-      if (!std::isfinite(values[c])) {
+      if (!FitsFloat32(values[c])) {
         throw Error("BVH writer: frame " + std::to_string(f) + " channel " + std::to_string(c) +
-                    " is not finite");
+                    " is not finite or beyond float32");
       }
       AppendFixed6(out, values[c]);
     }

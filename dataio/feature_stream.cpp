@@ -106,6 +106,7 @@ void ParseForwardAxis(const std::string& text, FeatureRig* rig) {
 
 std::string FeatureStreamHeaderJson(const FeatureStreamHeader& header) {
   const Skeleton& skeleton = header.skeleton;
+  CheckUtf8Names(skeleton, "feature stream header");
   json joints = json::array();
   for (int j = 0; j < skeleton.joint_count(); ++j) {
     const Joint& joint = skeleton.joints[j];
@@ -161,10 +162,6 @@ FeatureStreamHeader FeatureStreamHeaderOfJson(const std::string& text,
       Joint joint;
       joint.name = e.at("name").get<std::string>();
       joint.parent = e.at("parent").get<int>();
-      if (joint.parent < -1 || joint.parent >= static_cast<int>(i)) {
-        throw Error(at + " ('" + joint.name + "') has parent " + std::to_string(joint.parent) +
-                    ", not -1 or an earlier joint");
-      }
       joint.offset = Vec3OfJson(e.at("offset"), at + " offset");
       for (const json& c : e.at("channels")) {
         joint.channels.push_back(ChannelOfName(c.get<std::string>(), at));
@@ -174,6 +171,8 @@ FeatureStreamHeader FeatureStreamHeaderOfJson(const std::string& text,
       }
       header.skeleton.joints.push_back(joint);
     }
+    // The BVH reader's rules: a stream's skeleton must survive feat2bvh (issue 15, D1/D2).
+    ValidateSkeleton(header.skeleton, where);
     const int count = header.skeleton.joint_count();
     const json& rig = j.at("rig");
     header.rig.pelvis = rig.at("pelvis").get<int>();
@@ -194,6 +193,14 @@ FeatureStreamHeader FeatureStreamHeaderOfJson(const std::string& text,
 
 FeatureStreamWriter::FeatureStreamWriter(std::ostream& out, const FeatureStreamHeader& header)
     : out_(out), pose_size_(PoseSize(header.skeleton.joint_count())) {
+  ValidateSkeleton(header.skeleton, "feature stream writer");
+  if (header.rig.pelvis < 0 || header.rig.pelvis >= header.skeleton.joint_count()) {
+    throw Error("feature stream writer: rig pelvis " + std::to_string(header.rig.pelvis) +
+                " is not a joint");
+  }
+  if (!(header.frame_time > 0.0) || !std::isfinite(header.frame_time)) {
+    throw Error("feature stream writer: frame time must be a positive number");
+  }
   std::string json_text = FeatureStreamHeaderJson(header);
   std::string bytes(kFeatureStreamMagic, 8);
   PutU32(&bytes, kFeatureStreamVersion);
@@ -205,7 +212,15 @@ FeatureStreamWriter::FeatureStreamWriter(std::ostream& out, const FeatureStreamH
 
 void FeatureStreamWriter::WriteFrame(const double* pose) {
   buffer_.clear();
-  for (int i = 0; i < pose_size_; ++i) PutF32(&buffer_, pose[i]);
+  for (int i = 0; i < pose_size_; ++i) {
+    // float32 would turn a larger value into inf, which no reader accepts (issue 15, D3).
+    if (!FitsFloat32(pose[i])) {
+      throw Error("feature stream frame " + std::to_string(frames_written_) + " value " +
+                  std::to_string(i) + " (" + std::to_string(pose[i]) +
+                  ") is not finite or beyond float32");
+    }
+    PutF32(&buffer_, pose[i]);
+  }
   out_.write(buffer_.data(), static_cast<std::streamsize>(buffer_.size()));
   if (!out_) throw Error("cannot write feature stream frame " + std::to_string(frames_written_));
   ++frames_written_;

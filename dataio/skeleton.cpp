@@ -1,6 +1,10 @@
 #include "dataio/skeleton.h"
 
+#include <cfloat>
 #include <cmath>
+#include <unordered_set>
+
+#include "dataio/error.h"
 
 namespace silk {
 
@@ -14,7 +18,81 @@ bool NearlyEqual(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   return (a - b).cwiseAbs().maxCoeff() <= kOffsetTolerance;
 }
 
+bool IsNameSpace(char c) {
+  return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f' || c == '\n';
+}
+
+// Why the BVH reader could not read `name` back as the same joint name, or nullptr.
+const char* NameProblem(const std::string& name) {
+  if (name.empty()) return "is empty";
+  if (name.find('\n') != std::string::npos) return "contains a newline";
+  if (IsNameSpace(name.front()) || IsNameSpace(name.back())) {
+    return "starts or ends with whitespace";
+  }
+  if (name.back() == '{') return "ends in '{'";
+  return nullptr;
+}
+
 }  // namespace
+
+bool FitsFloat32(double value) { return std::isfinite(value) && std::fabs(value) <= FLT_MAX; }
+
+void ValidateSkeleton(const Skeleton& skeleton, const std::string& where) {
+  if (skeleton.joints.empty()) throw Error(where + ": the skeleton has no joints");
+  std::vector<int> depth(skeleton.joints.size(), 0);
+  std::unordered_set<std::string> names;
+  for (int j = 0; j < skeleton.joint_count(); ++j) {
+    const Joint& joint = skeleton.joints[j];
+    const std::string at =
+        where + ": joint " + std::to_string(j) + " '" + Printable(joint.name) + "'";
+    if (const char* problem = NameProblem(joint.name)) throw Error(at + ": the name " + problem);
+    if (!names.insert(joint.name).second) throw Error(at + ": the name is used twice");
+    if (joint.parent < -1 || joint.parent >= j) {
+      throw Error(at + " has parent " + std::to_string(joint.parent) +
+                  ", not -1 or an earlier joint");
+    }
+    depth[j] = joint.parent < 0 ? 0 : depth[joint.parent] + 1;
+    if (depth[j] > kMaxSkeletonDepth) {
+      throw Error(at + ": the hierarchy is deeper than " + std::to_string(kMaxSkeletonDepth) +
+                  " joints");
+    }
+    if (joint.channels.size() > static_cast<size_t>(kMaxChannelsPerJoint)) {
+      throw Error(at + " has " + std::to_string(joint.channels.size()) + " channels (at most 6)");
+    }
+    for (size_t c = 0; c < joint.channels.size(); ++c) {
+      const Channel& channel = joint.channels[c];
+      if (channel.axis < 0 || channel.axis > 2) {
+        throw Error(at + " has a channel with axis " + std::to_string(channel.axis));
+      }
+      for (size_t k = 0; k < c; ++k) {
+        if (joint.channels[k].is_rotation == channel.is_rotation &&
+            joint.channels[k].axis == channel.axis) {
+          throw Error(at + " lists a channel twice");
+        }
+      }
+    }
+    for (const Eigen::Vector3d* offset :
+         {&joint.offset, joint.end_site ? &*joint.end_site : nullptr}) {
+      if (offset == nullptr) continue;
+      for (int k = 0; k < 3; ++k) {
+        if (!FitsFloat32((*offset)[k])) {
+          throw Error(at + " has an offset that is not finite or beyond float32");
+        }
+      }
+    }
+  }
+  if (skeleton.channel_count() == 0) throw Error(where + ": the skeleton has no channels");
+}
+
+void CheckUtf8Names(const Skeleton& skeleton, const std::string& where) {
+  for (int j = 0; j < skeleton.joint_count(); ++j) {
+    if (!IsValidUtf8(skeleton.joints[j].name)) {
+      throw Error(where + ": joint " + std::to_string(j) + " name '" +
+                  Printable(skeleton.joints[j].name) +
+                  "' is not valid UTF-8 (feature streams and model files store names as UTF-8)");
+    }
+  }
+}
 
 int Skeleton::channel_count() const {
   int count = 0;

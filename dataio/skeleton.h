@@ -17,9 +17,13 @@ struct Joint {
   std::string name;
   int parent = -1;  // index of the parent joint, -1 for a root; always < this joint's index
   Eigen::Vector3d offset = Eigen::Vector3d::Zero();
-  std::vector<Channel> channels;           // in file order
+  std::vector<Channel> channels;            // in file order
   std::optional<Eigen::Vector3d> end_site;  // OFFSET of the joint's End Site, if it has one
 };
+
+// What every silk reader and writer accepts (the BVH reader's rules, docs/conventions.md).
+constexpr int kMaxSkeletonDepth = 512;  // levels below a ROOT
+constexpr int kMaxChannelsPerJoint = 6;
 
 // The hierarchy of a BVH file. Joints are in file (depth-first) order, so a parent always
 // comes before its children. A file may have several ROOTs (rare); each has parent -1.
@@ -27,7 +31,7 @@ struct Skeleton {
   std::vector<Joint> joints;
 
   int joint_count() const { return static_cast<int>(joints.size()); }
-  int channel_count() const;                // total channels of a motion line
+  int channel_count() const;                 // total channels of a motion line
   std::vector<int> channel_offsets() const;  // first channel of each joint in a motion line
   int find(const std::string& name) const;   // joint index by exact name, -1 if none
   std::vector<int> children(int joint) const;
@@ -50,5 +54,18 @@ struct Motion {
   }
   double fps() const { return 1.0 / frame_time; }
 };
+
+// Throws silk::Error("WHERE: joint I 'NAME' ...", one line) unless `skeleton` is one the BVH
+// reader would accept: at least one joint and one channel; each parent -1 or an earlier joint,
+// at most kMaxSkeletonDepth levels deep; names non-empty, unique, without a newline, without
+// leading or trailing whitespace and not ending in '{'; at most 6 channels per joint, none
+// repeated, axes 0..2; offsets finite and within float32. The feature-stream reader and both
+// writers call it, so that whatever silk writes, silk reads back.
+void ValidateSkeleton(const Skeleton& skeleton, const std::string& where);
+// Throws silk::Error("WHERE: joint I name '...' is not valid UTF-8 ...") for a name that a
+// feature stream or model file (JSON) cannot store; the BVH reader itself accepts any bytes.
+void CheckUtf8Names(const Skeleton& skeleton, const std::string& where);
+// True for a finite value whose magnitude float32 can hold (feature streams, model files).
+bool FitsFloat32(double value);
 
 }  // namespace silk

@@ -82,6 +82,7 @@ std::string FeatureOptionsKey(const DataOptions& options) {
 FeatureClip FeaturesOfBvh(const std::string& path, const std::string& bytes) {
   Motion motion = ParseBvh(bytes, path);
   if (motion.frame_count < 1) throw Error(path + ": the BVH has no frames");
+  CheckUtf8Names(motion.skeleton, path);  // the cache and the model file store them as JSON
   FeatureClip clip;
   clip.header.skeleton = motion.skeleton;
   clip.header.frame_time = motion.frame_time;

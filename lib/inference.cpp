@@ -29,8 +29,10 @@ Inbetweener::Inbetweener(const std::string& model_path, const std::string& devic
   } catch (const nlohmann::json::exception& e) {
     throw Error(model_path + ": the skeleton lacks joint parents (" + e.what() + ")");
   }
+  const ModelConfig config = ConfigOf(file_.meta);
+  CheckWeightsFit(config, file_.tensors, model_path);  // before anything is allocated
   rt_ = std::make_unique<cl::Runtime>(device);
-  model_ = std::make_unique<SilkModel>(*rt_, ConfigOf(file_.meta));
+  model_ = std::make_unique<SilkModel>(*rt_, config);
   model_->ImportWeights(file_.tensors);
   arena_ = std::make_unique<Arena>(*rt_);
 }

@@ -103,8 +103,10 @@ int64_t HostTensor::element_count() const {
 }
 
 bool HostTensor::operator==(const HostTensor& other) const {
+  // memcmp/memcpy on the empty data of a zero-element tensor would pass a null pointer (UB).
   return shape == other.shape && data.size() == other.data.size() &&
-         std::memcmp(data.data(), other.data.data(), data.size() * sizeof(float)) == 0;
+         (data.empty() ||
+          std::memcmp(data.data(), other.data.data(), data.size() * sizeof(float)) == 0);
 }
 
 uint64_t Fnv1a64(const void* data, size_t size, uint64_t hash) {
@@ -117,6 +119,10 @@ uint64_t Fnv1a64(const void* data, size_t size, uint64_t hash) {
 }
 
 void SaveTensorFile(const std::string& path, const TensorFile& file) {
+  WriteFileAtomically(path, FormatTensorFile(file, path));
+}
+
+std::string FormatTensorFile(const TensorFile& file, const std::string& path) {
   json header = json::object();
   std::string data;
   for (const auto& [name, tensor] : file.tensors) {
@@ -130,8 +136,10 @@ void SaveTensorFile(const std::string& path, const TensorFile& file) {
                   std::to_string(tensor.element_count()));
     }
     size_t begin = data.size();
-    data.append(reinterpret_cast<const char*>(tensor.data.data()),
-                tensor.data.size() * sizeof(float));
+    if (!tensor.data.empty()) {
+      data.append(reinterpret_cast<const char*>(tensor.data.data()),
+                  tensor.data.size() * sizeof(float));
+    }
     header[name] = {
         {"dtype", "F32"}, {"shape", tensor.shape}, {"data_offsets", {begin, data.size()}}};
   }
@@ -155,12 +163,16 @@ void SaveTensorFile(const std::string& path, const TensorFile& file) {
   for (int i = 0; i < 8; ++i) bytes[i] = static_cast<char>((header_length >> (8 * i)) & 0xff);
   bytes += header_text;
   bytes += data;
-  WriteFileAtomically(path, bytes);
+  return bytes;
 }
 
 TensorFile LoadTensorFile(const std::string& path, const std::string& expected_format,
                           int max_version) {
-  std::string bytes = ReadWholeFile(path);
+  return ParseTensorFile(ReadWholeFile(path), path, expected_format, max_version);
+}
+
+TensorFile ParseTensorFile(const std::string& bytes, const std::string& path,
+                           const std::string& expected_format, int max_version) {
   if (bytes.size() < 8) {
     throw Error(path + " is truncated: " + std::to_string(bytes.size()) +
                 " bytes, not even the 8-byte header length");
@@ -259,15 +271,20 @@ TensorFile LoadTensorFile(const std::string& path, const std::string& expected_f
     }
     HostTensor tensor;
     uint64_t count = 1;
+    bool overflow = false;
     for (const json& dim : shape) {
       if (!dim.is_number_unsigned()) throw Error(what + " has a shape entry " + dim.dump());
-      uint64_t extent = dim.get<uint64_t>();
-      // Both bounded by the file size, so the product cannot overflow.
-      if (extent > data_size + 1 || (extent > 0 && count > data_size / extent + 1)) {
-        throw Error(what + " has shape " + shape.dump() + " larger than the file");
-      }
-      count *= extent;
+      const uint64_t extent = dim.get<uint64_t>();
+      // A zero-element tensor may have any other extents ([3, 0] is what the writer writes
+      // for 3 empty rows), so only the product is bounded by the file, not each extent.
+      // Every partial product must fit int64 (HostTensor::element_count multiplies in order).
+      overflow = overflow || __builtin_mul_overflow(count, extent, &count) ||
+                 count > static_cast<uint64_t>(INT64_MAX) ||
+                 extent > static_cast<uint64_t>(INT64_MAX);
       tensor.shape.push_back(static_cast<int64_t>(extent));
+    }
+    if (overflow || count > data_size) {
+      throw Error(what + " has shape " + shape.dump() + " larger than the file");
     }
     if (count * element_size != end - begin) {
       throw Error(what + " has shape " + shape.dump() + " of " + dtype.get<std::string>() + " (" +
@@ -276,7 +293,9 @@ TensorFile LoadTensorFile(const std::string& path, const std::string& expected_f
     }
     tensor.data.resize(count);
     const char* source = bytes.data() + data_begin + begin;
-    if (element_size == 4) {
+    if (count == 0) {
+      // nothing to copy (and tensor.data.data() may be null)
+    } else if (element_size == 4) {
       std::memcpy(tensor.data.data(), source, count * 4);
     } else if (element_size == 2) {
       for (uint64_t i = 0; i < count; ++i) {
@@ -313,12 +332,17 @@ TensorFile LoadTensorFile(const std::string& path, const std::string& expected_f
     throw Error(path + ": " + std::to_string(data_size - covered) +
                 " bytes after the last tensor: the file was modified or damaged");
   }
+#ifndef FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION
   if (HexChecksum(Fnv1a64(bytes.data() + data_begin, data_size)) != data_checksum) {
     throw Error(path + ": tensor data checksum mismatch: the file was modified or damaged");
   }
   if (HexChecksum(HeaderChecksum(header)) != header_checksum) {
     throw Error(path + ": header checksum mismatch: the file was modified or damaged");
   }
+#else
+  (void)data_checksum;
+  (void)header_checksum;
+#endif
   return file;
 }
 
@@ -343,7 +367,11 @@ void SaveModelFile(const std::string& path, const ModelFile& model) {
 }
 
 ModelFile LoadModelFile(const std::string& path) {
-  TensorFile file = LoadTensorFile(path, kModelFormat, kModelFormatVersion);
+  return ParseModelFile(ReadWholeFile(path), path);
+}
+
+ModelFile ParseModelFile(const std::string& bytes, const std::string& path) {
+  TensorFile file = ParseTensorFile(bytes, path, kModelFormat, kModelFormatVersion);
   ModelFile model;
   ModelMetadata& meta = model.meta;
   meta.preset = MetadataString(path, file, "preset");
@@ -447,7 +475,11 @@ void SaveResumeFile(const std::string& path, const ResumeFile& resume) {
 }
 
 ResumeFile LoadResumeFile(const std::string& path) {
-  TensorFile file = LoadTensorFile(path, kResumeFormat, kResumeFormatVersion);
+  return ParseResumeFile(ReadWholeFile(path), path);
+}
+
+ResumeFile ParseResumeFile(const std::string& bytes, const std::string& path) {
+  TensorFile file = ParseTensorFile(bytes, path, kResumeFormat, kResumeFormatVersion);
   ResumeFile resume;
   resume.step = MetadataInteger(path, file, "step");
   resume.state = MetadataJson(path, file, "state");

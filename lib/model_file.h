@@ -47,6 +47,13 @@ void SaveTensorFile(const std::string& path, const TensorFile& file);
 // (must be <= `max_version`). Every failure is a silk::Error "PATH: what is wrong".
 TensorFile LoadTensorFile(const std::string& path, const std::string& expected_format,
                           int max_version);
+// The same on bytes in memory (`path` names them in errors), and the bytes SaveTensorFile
+// writes; the fuzz targets use these (tests/fuzz/). A build with
+// FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION defined skips the two checksum comparisons, so
+// that mutated files reach the checks behind them.
+TensorFile ParseTensorFile(const std::string& bytes, const std::string& path,
+                           const std::string& expected_format, int max_version);
+std::string FormatTensorFile(const TensorFile& file, const std::string& path);
 
 // ---- Model file: format "silk-model" ----
 
@@ -86,6 +93,7 @@ void SaveModelFile(const std::string& path, const ModelFile& model);
 // skeleton and feature layout valid JSON objects, the four norm.* tensors present with
 // shapes {d_in} / {d_out}.
 ModelFile LoadModelFile(const std::string& path);
+ModelFile ParseModelFile(const std::string& bytes, const std::string& path);
 
 // Throws silk::Error naming the first difference if a model made for `meta.skeleton` /
 // `meta.feature_layout` cannot be used with data of `skeleton` / `feature_layout`: joint
@@ -108,6 +116,7 @@ struct ResumeFile {
 
 void SaveResumeFile(const std::string& path, const ResumeFile& resume);
 ResumeFile LoadResumeFile(const std::string& path);
+ResumeFile ParseResumeFile(const std::string& bytes, const std::string& path);
 
 // FNV-1a 64 of a byte range (the checksum used by the container).
 uint64_t Fnv1a64(const void* data, size_t size, uint64_t hash = 0xcbf29ce484222325ULL);

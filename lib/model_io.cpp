@@ -64,6 +64,37 @@ ModelConfig ConfigOf(const ModelMetadata& meta) {
   return c;
 }
 
+void CheckWeightsFit(const ModelConfig& config, const std::map<std::string, HostTensor>& tensors,
+                     const std::string& where) {
+  auto expect = [&](const std::string& name, std::vector<int64_t> shape) {
+    auto it = tensors.find(name);
+    if (it == tensors.end()) {
+      throw Error(where + ": has no tensor '" + name +
+                  "' (metadata: " + std::to_string(config.layers) + " layers, d_model " +
+                  std::to_string(config.d_model) + ")");
+    }
+    if (it->second.shape != shape) {
+      std::string expected;
+      for (int64_t d : shape) expected += (expected.empty() ? "" : ", ") + std::to_string(d);
+      throw Error(where + ": tensor '" + name + "' does not have the shape [" + expected +
+                  "] that the metadata's sizes give");
+    }
+  };
+  expect("inp.weight", {config.d_model, config.d_in});
+  expect("out.weight", {config.d_out, config.d_model});
+  expect("layers.0.f1.weight", {config.d_ff, config.d_model});
+  // Stops at the first missing layer, so the loop is bounded by the tensors of the file.
+  int present = 0;
+  while (present < config.layers &&
+         tensors.count("layers." + std::to_string(present) + ".o.weight"))
+    ++present;
+  if (present != config.layers ||
+      tensors.count("layers." + std::to_string(config.layers) + ".o.weight")) {
+    throw Error(where + ": metadata 'layers' = " + std::to_string(config.layers) +
+                " does not match the layers whose weights the file holds");
+  }
+}
+
 Normalisation NormalisationOf(const ModelFile& file) {
   Normalisation n;
   n.input_mean = VectorOf(file, kNormInputMean);

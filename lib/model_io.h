@@ -20,6 +20,13 @@ ModelFile MakeModelFile(const SilkModel& model, const Normalisation& norm,
 // the model's config().keypos; ConfigOf reads keypos back from it.
 ModelConfig ConfigOf(const ModelMetadata& meta);
 Normalisation NormalisationOf(const ModelFile& file);
+// Throws silk::Error("WHERE: ...") unless `tensors` hold the weights a model of `config`
+// needs as far as its sizes go: `layers` layers (no more, no fewer), inp.weight {d_model,
+// d_in}, layers.0.f1.weight {d_ff, d_model}, out.weight {d_out, d_model}. Cheap: run it
+// before allocating a model, so that a file whose metadata lies (layers=1000000) fails at once
+// instead of allocating gigabytes (issue 15, D8). ImportWeights checks every shape later.
+void CheckWeightsFit(const ModelConfig& config, const std::map<std::string, HostTensor>& tensors,
+                     const std::string& where);
 // The data options recorded in the feature layout (pose space, velocity, fill, keypos, offset);
 // a missing key means the default of DataOptions.
 DataOptions DataOptionsOf(const ModelMetadata& meta);

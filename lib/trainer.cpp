@@ -124,6 +124,14 @@ TrainResult Train(const TrainOptions& o) {
     if (value < 1)
       throw Error(std::string(name) + " must be at least 1, not " + std::to_string(value));
   if (o.validation_windows < 0) throw Error("--validation-windows must not be negative");
+  // One run per output at a time (issue 15, D6): held until Train returns.
+  const OutputLock lock(o.out);
+  // Temporaries a kill -9 left next to the model and in the cache (D5).
+  {
+    const fs::path parent = fs::path(o.out).parent_path();
+    SweepStaleTemporaries(parent.empty() ? "." : parent.string());
+    SweepStaleTemporaries(CachePathOf(o.out));
+  }
   const std::string resume_path = ResumePathOf(o.out);
   if (o.resume && !fs::exists(resume_path))
     throw Error("--resume: no checkpoint " + resume_path + " to resume from");
