@@ -9,15 +9,42 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 add_compile_options(-Wall -Wextra)
 
+# Sanitizers (docs/reliability.md): -DSILK_SANITIZE=ON builds everything with AddressSanitizer
+# and UndefinedBehaviorSanitizer (UB is fatal: -fno-sanitize-recover). Use its own build folder
+# (build-asan/); run the tests with scripts/test-sanitize, which sets the options and the
+# suppressions of tests/sanitizer/.
+option(SILK_SANITIZE "build with -fsanitize=address,undefined" OFF)
+if(SILK_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+# libFuzzer targets (tests/fuzz/, clang only): -DSILK_FUZZ=ON configures only the fuzz_*
+# executables (no OpenCL, CLBlast or GoogleTest needed), in a build folder of their own
+# (build-fuzz/): the code is built with FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION, which skips
+# the model-file checksums, so nothing else is fit to ship from there.
+option(SILK_FUZZ "build only the libFuzzer targets of tests/fuzz (clang)" OFF)
+if(SILK_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "SILK_FUZZ needs clang: -DCMAKE_CXX_COMPILER=clang++-14")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link)
+  add_compile_definitions(FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION)
+endif()
+
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3 REQUIRED)
+# Where tests and benchmarks find the real data (read-only, never copied).
+set(SILK_SHARED_DATA "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "LaFAN1/Bandai Namco data")
+if(SILK_FUZZ)
+  add_subdirectory(dataio)
+  add_subdirectory(tests/fuzz)
+  return()
+endif()
 find_package(OpenCL REQUIRED)
 find_package(CLBlast REQUIRED)
 find_package(Boost REQUIRED COMPONENTS program_options)
-find_package(nlohmann_json 3 REQUIRED)
 find_package(GTest REQUIRED)
-
-# Where tests and benchmarks find the real data (read-only, never copied).
-set(SILK_SHARED_DATA "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "LaFAN1/Bandai Namco data")
 
 add_subdirectory(dataio)
 add_subdirectory(lib)
