@@ -22,6 +22,7 @@
 #include "dataio/features.h"
 #include "lib/model_file.h"
 #include "tests/cli_harness.h"
+#include "tests/test_util.h"
 
 namespace silk {
 namespace {
@@ -46,12 +47,7 @@ int Lines(const std::string& text) {
   return n;
 }
 
-fs::path Fresh(const std::string& name) {
-  const fs::path dir = kTmp / name;
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
+fs::path Fresh(const std::string& name) { return test::FreshTestDir("cli_reliability/" + name); }
 
 // One error line "silk CMD: error: ... FRAGMENT ...", exit 1, and `output` absent.
 void ExpectCleanFailure(const Result& r, const std::string& fragment, const fs::path& output) {

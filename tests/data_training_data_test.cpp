@@ -9,6 +9,7 @@
 #include "dataio/atomic_file.h"
 #include "dataio/error.h"
 #include "dataio/training_data.h"
+#include "tests/test_util.h"
 
 namespace silk {
 namespace {
@@ -17,12 +18,7 @@ namespace fs = std::filesystem;
 
 const fs::path kData = SILK_SHARED_DATA;
 
-fs::path FreshDir(const std::string& name) {
-  fs::path dir = fs::path(SILK_TEST_TMP) / ("data_training_" + name);
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
+fs::path FreshDir(const std::string& name) { return test::FreshTestDir("data_training_" + name); }
 
 // A folder of links to real takes (the data are read where they are, never copied).
 fs::path LinkTakes(const std::string& name, const std::vector<fs::path>& files) {
@@ -31,14 +27,7 @@ fs::path LinkTakes(const std::string& name, const std::vector<fs::path>& files) 
   return dir;
 }
 
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "(no error)";
-}
+using test::ErrorOf;
 
 TEST(TrainingDataReal, WindowsCacheAndBatchesOnTwoLafanTakes) {
   fs::path folder = LinkTakes("two_takes", {kData / "lafan1/push1_subject2.bvh",

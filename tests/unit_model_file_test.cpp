@@ -10,6 +10,7 @@
 #include "dataio/atomic_file.h"
 #include "dataio/error.h"
 #include "lib/model_file.h"
+#include "tests/test_util.h"
 
 namespace silk {
 namespace {
@@ -17,12 +18,7 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-fs::path FreshDir(const std::string& name) {
-  fs::path dir = fs::path(SILK_TEST_TMP) / ("model_file_" + name);
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
+fs::path FreshDir(const std::string& name) { return test::FreshTestDir("model_file_" + name); }
 
 json TwoJointSkeleton() {
   return {{"joints",

@@ -25,26 +25,17 @@
 #include "dataio/feature_stream.h"
 #include "lib/model_file.h"
 #include "lib/model_io.h"
+#include "tests/test_util.h"
 
 namespace silk {
 namespace {
 
 namespace fs = std::filesystem;
 
-fs::path FreshDir(const std::string& name) {
-  const fs::path dir = fs::path(SILK_TEST_TMP) / ("unit_reliability_" + name);
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
+using test::ErrorOf;
 
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "(no error)";
+fs::path FreshDir(const std::string& name) {
+  return test::FreshTestDir("unit_reliability_" + name);
 }
 
 FeatureStreamHeader TwoJointHeader() {

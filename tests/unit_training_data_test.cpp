@@ -13,6 +13,7 @@
 #include "dataio/fill.h"
 #include "dataio/rotation.h"
 #include "dataio/training_data.h"
+#include "tests/test_util.h"
 
 namespace silk {
 namespace {
@@ -21,21 +22,9 @@ namespace fs = std::filesystem;
 
 constexpr double kPi = 3.14159265358979323846;
 
-fs::path FreshDir(const std::string& name) {
-  fs::path dir = fs::path(SILK_TEST_TMP) / ("training_data_" + name);
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
+using test::ErrorOf;
 
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "(no error)";
-}
+fs::path FreshDir(const std::string& name) { return test::FreshTestDir("training_data_" + name); }
 
 // A 4-joint skeleton: Hips (6 channels), LeftUpLeg (bends), RightUpLeg (never rotates),
 // LeftLeg. The root moves x(f) = 0.5 f^2 cm along its facing direction, facing yaw_degrees(f).

@@ -2,44 +2,24 @@
 // else, a crash or a sanitizer report is a finding); what parses is a skeleton every silk
 // reader accepts, and the writer's text reads back as the same clip and formats identically.
 
-#include <cstddef>
-#include <cstdint>
-#include <string>
-
 #include "dataio/bvh.h"
-#include "dataio/error.h"
 #include "tests/fuzz/fuzz_check.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-  const std::string text(reinterpret_cast<const char*>(data), size);
-  silk::Motion motion;
-  try {
-    motion = silk::ParseBvh(text, "fuzz.bvh");
-  } catch (const silk::Error&) {
+  using namespace silk;
+  const std::string text = fuzz::Bytes(data, size);
+  Motion motion;
+  if (!fuzz::Accepts([&] { return ParseBvh(text, "fuzz.bvh"); }, &motion)) return 0;
+  fuzz::MustSucceed("ValidateSkeleton refuses an accepted skeleton", [&] {
+    ValidateSkeleton(motion.skeleton, "fuzz.bvh");
     return 0;
-  }
-  std::string error;
-  try {
-    silk::ValidateSkeleton(motion.skeleton, "fuzz.bvh");
-  } catch (const silk::Error& e) {
-    error = e.what();
-  }
-  SILK_FUZZ_CHECK(error.empty(),
-                  "the reader accepted a skeleton ValidateSkeleton refuses: " + error);
-  std::string written;
-  try {
-    written = silk::FormatBvh(motion);
-  } catch (const silk::Error& e) {
-    SILK_FUZZ_CHECK(false, std::string("the writer refused an accepted clip: ") + e.what());
-  }
-  silk::Motion back;
-  try {
-    back = silk::ParseBvh(written, "rewritten.bvh");
-  } catch (const silk::Error& e) {
-    SILK_FUZZ_CHECK(false, std::string("the reader refused the writer's text: ") + e.what());
-  }
-  SILK_FUZZ_CHECK(back.skeleton == motion.skeleton, "skeleton changed by a round trip");
-  SILK_FUZZ_CHECK(back.frame_count == motion.frame_count, "frame count changed");
-  SILK_FUZZ_CHECK(silk::FormatBvh(back) == written, "formatting the re-read clip differs");
+  });
+  const std::string written =
+      fuzz::MustSucceed("the writer refused an accepted clip", [&] { return FormatBvh(motion); });
+  const Motion back = fuzz::MustSucceed("the reader refused the writer's text",
+                                        [&] { return ParseBvh(written, "rewritten.bvh"); });
+  fuzz::Check(back.skeleton == motion.skeleton, "skeleton changed by a round trip");
+  fuzz::Check(back.frame_count == motion.frame_count, "frame count changed");
+  fuzz::Check(FormatBvh(back) == written, "formatting the re-read clip differs");
   return 0;
 }

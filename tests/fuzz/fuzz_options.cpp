@@ -53,7 +53,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
         }
         const std::vector<silk::Gap> valid = silk::ValidateGaps(gaps, 300);
         for (const silk::Gap& g : valid) {
-          SILK_FUZZ_CHECK(g.a >= 9 && g.b < 300 && g.b > g.a + 1, silk::GapName(g));
+          silk::fuzz::Check(g.a >= 9 && g.b < 300 && g.b > g.a + 1, silk::GapName(g));
         }
         break;
       }
@@ -66,7 +66,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       case 3: {
         silk::FeatureRig rig;
         silk::ParseForwardAxis(text, &rig);
-        SILK_FUZZ_CHECK(rig.forward_axis >= 0 && rig.forward_axis <= 2, text);
+        silk::fuzz::Check(rig.forward_axis >= 0 && rig.forward_axis <= 2, text);
         break;
       }
       case 4:
@@ -83,7 +83,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
         break;
     }
   } catch (const silk::Error& e) {
-    SILK_FUZZ_CHECK(*e.what() != '\0', "an empty error message");
+    silk::fuzz::Check(*e.what() != '\0', "an empty error message");
   }
   return 0;
 }
