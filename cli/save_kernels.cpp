@@ -4,6 +4,7 @@
 
 #include <unistd.h>
 
+#include <cstdlib>
 #include <iostream>
 #include <string>
 #include <utility>
@@ -39,7 +40,9 @@ int Run(const Args& args) {
                  "it in the background after a command that compiled kernels.\n";
     return args.empty() || args.size() % 2 == 0 ? 2 : 0;
   }
-  if (nice(19) == -1) {
+  // Idle priority when nobody waits for it (a failure to lower it changes nothing else).
+  const char* wait = std::getenv("SILK_KERNEL_CACHE_WAIT");
+  if (!(wait && std::string(wait) == "1") && nice(19) == -1) {
     // Still correct at normal priority.
   }
   std::vector<std::pair<std::string, std::string>> programs;

@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "dataio/error.h"
+#include "lib/cache_folder.h"
 
 namespace silk {
 
@@ -20,11 +21,6 @@ extern const char kShippedTuningText[];
 namespace {
 
 constexpr const char* kFormat = "silk-clblast-tuning";
-
-std::string Env(const char* name) {
-  const char* value = std::getenv(name);
-  return value ? value : "";
-}
 
 bool StartsWith(const std::string& text, const std::string& prefix) {
   return text.compare(0, prefix.size(), prefix) == 0;
@@ -134,15 +130,11 @@ std::string SanitiseDeviceName(const std::string& device_name) {
 }
 
 std::string TuningCachePath(const std::string& device_name) {
-  const std::string explicit_path = Env("SILK_TUNING_FILE");
+  const std::string explicit_path = EnvOrEmpty("SILK_TUNING_FILE");
   if (!explicit_path.empty()) return explicit_path;
-  std::string folder = Env("XDG_CACHE_HOME");
-  if (folder.empty()) {
-    const std::string home = Env("HOME");
-    if (home.empty()) return "";
-    folder = home + "/.cache";
-  }
-  return folder + "/silk/clblast-" + SanitiseDeviceName(device_name) + ".json";
+  const std::string folder = SilkCacheFolder();
+  if (folder.empty()) return "";
+  return folder + "/clblast-" + SanitiseDeviceName(device_name) + ".json";
 }
 
 std::string ClblastTuning::Describe(const std::string& device_name) const {
@@ -209,7 +201,7 @@ const ClblastTuning& EnsureClblastTuning(const cl::DeviceInfo& device) {
   auto found = applied.find(device.device);
   if (found != applied.end()) return found->second;
   ClblastTuning tuning;
-  if (Env("SILK_TUNING") == "off") {
+  if (EnvOrEmpty("SILK_TUNING") == "off") {
     tuning.source = "off (SILK_TUNING=off)";
   } else {
     tuning = FindClblastTuning(device.platform_name, device.device_name, device.version,

@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <string>
 
+#include "lib/cache_folder.h"
 #include "lib/clblast_tuning.h"
 #include "lib/gemm_internal.h"
 
@@ -104,10 +105,7 @@ const char* GemmBackendName(GemmBackend backend) {
 
 GemmBackend ResolveGemmBackend(const DeviceInfo& device, const std::string& choice) {
   std::string name = choice;
-  if (name.empty()) {
-    const char* env = std::getenv("SILK_GEMM");
-    name = env ? env : "";
-  }
+  if (name.empty()) name = EnvOrEmpty("SILK_GEMM");
   if (name == "cpu") return GemmBackend::kCpu;
   if (name == "clblast") return GemmBackend::kClblast;
   if (!name.empty() && name != "auto")

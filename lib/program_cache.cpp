@@ -3,6 +3,7 @@
 #include <fcntl.h>
 #include <spawn.h>
 #include <sys/file.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -20,6 +21,7 @@
 #include <vector>
 
 #include "dataio/atomic_file.h"
+#include "lib/cache_folder.h"
 #include "lib/kernel_sources.h"
 
 namespace silk::cl {
@@ -64,11 +66,6 @@ std::string Hash(const std::string& text) {
   std::snprintf(out, sizeof out, "%016llx%016llx", static_cast<unsigned long long>(h1),
                 static_cast<unsigned long long>(h2));
   return out;
-}
-
-std::string EnvOrEmpty(const char* name) {
-  const char* value = std::getenv(name);
-  return value ? value : "";
 }
 
 std::string ReadIfPresent(const std::string& path) {
@@ -147,13 +144,8 @@ std::string ProgramCacheFolder() {
   const std::string explicit_folder = EnvOrEmpty("SILK_KERNEL_CACHE");
   if (explicit_folder == "off") return "";
   if (!explicit_folder.empty()) return explicit_folder;
-  std::string base = EnvOrEmpty("XDG_CACHE_HOME");
-  if (base.empty()) {
-    const std::string home = EnvOrEmpty("HOME");
-    if (home.empty()) return "";
-    base = home + "/.cache";
-  }
-  return base + "/silk/kernels";
+  const std::string folder = SilkCacheFolder();
+  return folder.empty() ? "" : folder + "/kernels";
 }
 
 Program GetProgram(const Context& context, const std::string& file, const std::string& defines) {
@@ -207,9 +199,12 @@ void SpawnBinaryCacheWriter(const std::string& executable) {
   posix_spawnattr_init(&attributes);
   posix_spawnattr_setflags(&attributes, POSIX_SPAWN_SETSID);
   pid_t pid = 0;
-  posix_spawn(&pid, executable.c_str(), &actions, &attributes, argv.data(), environ);
+  const int spawned =
+      posix_spawn(&pid, executable.c_str(), &actions, &attributes, argv.data(), environ);
   posix_spawn_file_actions_destroy(&actions);
   posix_spawnattr_destroy(&attributes);
+  // SILK_KERNEL_CACHE_WAIT=1: wait for the writer (scripts/setup's warm-up, tests).
+  if (spawned == 0 && EnvOrEmpty("SILK_KERNEL_CACHE_WAIT") == "1") waitpid(pid, nullptr, 0);
 }
 
 void SaveProgramBinaries(const Context& context,

@@ -38,7 +38,8 @@ std::string ProgramCacheFolder();
 
 // Starts `executable save-kernels ...` (cli/save_kernels.cpp), detached, for the programs this
 // process built from source and whose binaries are not cached yet; returns at once. A no-op
-// when there are none or the cache is off.
+// when there are none or the cache is off. With env SILK_KERNEL_CACHE_WAIT=1 it waits for the
+// writer to finish (scripts/setup's warm-up, tests).
 void SpawnBinaryCacheWriter(const std::string& executable);
 
 // Builds each (file, full program text) from source on `context` and writes its binary into

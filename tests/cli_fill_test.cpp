@@ -320,16 +320,15 @@ TEST(CliFill, FirstRunSaysItCompilesAndLaterRunsReuseTheCompiledKernels) {
   // file is rebuilt from source and replaced, with the same output.
   const std::string cache = kTmp + "kernel-cache", pocl = kTmp + "pocl-cache";
   std::system(("rm -rf '" + cache + "' '" + pocl + "'").c_str());
-  const std::string env = "SILK_KERNEL_CACHE='" + cache + "' POCL_CACHE_DIR='" + pocl + "' ";
+  // SILK_KERNEL_CACHE_WAIT=1: each run waits for its background writer of the binaries.
+  const std::string env = "SILK_KERNEL_CACHE='" + cache + "' POCL_CACHE_DIR='" + pocl +
+                          "' SILK_KERNEL_CACHE_WAIT=1 ";
   const std::string fill = env + "silk fill " + kExample + " --gap 100:140 -o " + kTmp;
   Result r = Bash(fill + "cold.bvh");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_EQ(r.err.rfind("silk: compiling OpenCL kernels for ", 0), 0u) << r.err;
   EXPECT_NE(r.err.find("kept in " + cache + " for later runs)\n"), std::string::npos) << r.err;
   EXPECT_EQ(LineCount(r.err), 2) << r.err;  // that line and the fill's summary
-  // The binaries are written by a detached `silk save-kernels`: wait for it (and any other).
-  std::system("for i in $(seq 120); do pgrep -f 'silk save-kernel[s]' > /dev/null || break; "
-              "sleep 0.5; done");
   r = Bash(fill + "warm.bvh");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_EQ(r.err.find("compiling"), std::string::npos) << r.err;
@@ -340,8 +339,6 @@ TEST(CliFill, FirstRunSaysItCompilesAndLaterRunsReuseTheCompiledKernels) {
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_EQ(r.err.rfind("silk: compiling OpenCL kernels for ", 0), 0u) << r.err;
   EXPECT_EQ(ReadWholeFile(kTmp + "damaged.bvh"), ReadWholeFile(kTmp + "cold.bvh"));
-  std::system("for i in $(seq 120); do pgrep -f 'silk save-kernel[s]' > /dev/null || break; "
-              "sleep 0.5; done");
   r = Bash(fill + "warm2.bvh");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_EQ(r.err.find("compiling"), std::string::npos) << r.err;
