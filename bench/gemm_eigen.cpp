@@ -76,7 +76,8 @@ int main(int argc, char** argv) {
     if ((arg == "--threads" || arg == "--repeats") && i + 1 < argc) {
       (arg == "--threads" ? threads : repeats) = std::atoi(argv[++i]);
     } else {
-      std::cerr << "usage: silk bench --only gemm --json | gemm_eigen [--threads 2] [--repeats 5]\n";
+      std::cerr
+          << "usage: silk bench --only gemm --json | gemm_eigen [--threads 2] [--repeats 5]\n";
       return arg == "-h" || arg == "--help" ? 0 : 2;
     }
   }
@@ -100,10 +101,10 @@ int main(int argc, char** argv) {
     g["seconds"]["eigen"] = seconds;
     g["gflops"]["eigen"] = 2.0 * batch * m * n * k / seconds * 1e-9;
   }
-  bench["eigen"] = {{"version", std::to_string(EIGEN_WORLD_VERSION) + "." +
-                                    std::to_string(EIGEN_MAJOR_VERSION) + "." +
-                                    std::to_string(EIGEN_MINOR_VERSION)},
-                    {"threads", threads}};
+  bench["eigen"] = {
+      {"version", std::to_string(EIGEN_WORLD_VERSION) + "." + std::to_string(EIGEN_MAJOR_VERSION) +
+                      "." + std::to_string(EIGEN_MINOR_VERSION)},
+      {"threads", threads}};
   std::cout << bench.dump() << "\n";
   return 0;
 }

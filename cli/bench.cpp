@@ -64,8 +64,8 @@ int Run(const Args& args) {
   std::cerr << "silk bench: measuring preset " << o.preset << " (the first run compiles "
             << "kernels)\n";
   const BenchResult result = RunBench(o);
-  std::cerr << "silk bench: " << result.clblast_tuning << "; GEMM backend of the model: "
-            << result.gemm_backend << "\n";
+  std::cerr << "silk bench: " << result.clblast_tuning
+            << "; GEMM backend of the model: " << result.gemm_backend << "\n";
   if (vm.count("json")) {
     std::cout << BenchJson(result).dump() << "\n";
   } else {

@@ -1,16 +1,16 @@
 #include <unistd.h>
 
 #include <cstdio>
-#include <exception>
 #include <cstdlib>
+#include <exception>
 #include <iostream>
 #include <map>
 #include <string>
 
 #include "cli/command.h"
 #include "dataio/atomic_file.h"
-#include "lib/program_cache.h"
 #include "dataio/error.h"
+#include "lib/program_cache.h"
 
 namespace silk::cli {
 
@@ -116,7 +116,8 @@ int main(int argc, char** argv) {
   if (name != "save-kernels") {
     char self[4096];
     const ssize_t length = readlink("/proc/self/exe", self, sizeof self - 1);
-    if (length > 0) silk::cl::SpawnBinaryCacheWriter(std::string(self, static_cast<size_t>(length)));
+    if (length > 0)
+      silk::cl::SpawnBinaryCacheWriter(std::string(self, static_cast<size_t>(length)));
   }
   return status;
 }

@@ -46,16 +46,16 @@ int Run(const Args& args) {
     // Still correct at normal priority.
   }
   std::vector<std::pair<std::string, std::string>> programs;
-  for (size_t i = 1; i + 1 < args.size(); i += 2) programs.emplace_back(args[i], FromHex(args[i + 1]));
+  for (size_t i = 1; i + 1 < args.size(); i += 2)
+    programs.emplace_back(args[i], FromHex(args[i + 1]));
   const cl::DeviceInfo device = cl::SelectDevice(args[0]);
   const cl::Context context(device.device);
   cl::SaveProgramBinaries(context, programs);
   return 0;
 }
 
-const Registration kRegistration{"save-kernels",
-                                 "(internal) cache compiled OpenCL kernels; silk starts it itself",
-                                 &Run};
+const Registration kRegistration{
+    "save-kernels", "(internal) cache compiled OpenCL kernels; silk starts it itself", &Run};
 
 }  // namespace
 

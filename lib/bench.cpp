@@ -297,8 +297,7 @@ BenchResult RunBench(const BenchOptions& options) {
 nlohmann::json BenchJson(const BenchResult& r) {
   const ModelConfig& c = r.config;
   nlohmann::json gemms = nlohmann::json::array();
-  for (const GemmMeasurement& g : r.gemms)
-  {
+  for (const GemmMeasurement& g : r.gemms) {
     nlohmann::json gflops = nlohmann::json::object();
     for (const auto& [backend, seconds] : g.seconds) gflops[backend] = g.gflops(backend);
     gemms.push_back({{"name", g.name},

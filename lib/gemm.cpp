@@ -23,8 +23,8 @@ std::string GemmCall::Shapes() const {
 
 namespace {
 
-using gemm_internal::Operand;
 using gemm_internal::GemmCall;
+using gemm_internal::Operand;
 
 Operand Describe(const Tensor& t, int rank, const char* name, const char* routine) {
   if (t.rank != rank || t.strides[rank - 1] != 1 ||
@@ -112,8 +112,9 @@ GemmBackend ResolveGemmBackend(const DeviceInfo& device, const std::string& choi
     throw Error("unknown GEMM backend '" + name + "'" + (choice.empty() ? " in SILK_GEMM" : "") +
                 " (expected auto, clblast or cpu)");
   // auto: what `silk tune` measured for this device, else by device type.
-  const ClblastTuning tuning = FindClblastTuning(device.platform_name, device.device_name,
-                                                 device.version, TuningCachePath(device.device_name));
+  const ClblastTuning tuning =
+      FindClblastTuning(device.platform_name, device.device_name, device.version,
+                        TuningCachePath(device.device_name));
   if (tuning.gemm_backend == "cpu") return GemmBackend::kCpu;
   if (tuning.gemm_backend == "clblast") return GemmBackend::kClblast;
   return device.type == "CPU" ? GemmBackend::kCpu : GemmBackend::kClblast;

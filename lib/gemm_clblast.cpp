@@ -103,26 +103,28 @@ void ClblastGemm(const cl::Runtime& rt, const GemmCall& call) {
   clblast::StatusCode status;
   if (call.batched) {
     status = clblast::GemmStridedBatched<float>(
-        clblast::Layout::kColMajor, ToClblast(call.tb), ToClblast(call.ta), call.n, call.m, call.k, call.alpha, call.b.buffer.get(),
-        call.b.offset, call.ob.ld, call.ob.batch_stride, call.a.buffer.get(), call.a.offset, call.oa.ld, call.oa.batch_stride, call.beta,
-        call.c.buffer.get(), call.c.offset, call.oc.ld, call.oc.batch_stride, call.batch, &queue, nullptr);
+        clblast::Layout::kColMajor, ToClblast(call.tb), ToClblast(call.ta), call.n, call.m, call.k,
+        call.alpha, call.b.buffer.get(), call.b.offset, call.ob.ld, call.ob.batch_stride,
+        call.a.buffer.get(), call.a.offset, call.oa.ld, call.oa.batch_stride, call.beta,
+        call.c.buffer.get(), call.c.offset, call.oc.ld, call.oc.batch_stride, call.batch, &queue,
+        nullptr);
   } else {
     const Located la = AtZeroOffset(rt, call.a, call.oa), lb = AtZeroOffset(rt, call.b, call.ob),
                   lc = AtZeroOffset(rt, call.c, call.oc);
     // CLBlast's temporaries come from the runtime's scratch buffer instead of an allocation per
     // call. (The size is over-allocated by sizeof(float) in case CLBlast counts elements.)
     size_t temp_size = 0;
-    status = clblast::GemmTempBufferSize<float>(clblast::Layout::kColMajor, ToClblast(call.tb),
-                                                ToClblast(call.ta), call.n, call.m, call.k, lb.offset, call.ob.ld, la.offset,
-                                                call.oa.ld, lc.offset, call.oc.ld, &queue, temp_size);
+    status = clblast::GemmTempBufferSize<float>(
+        clblast::Layout::kColMajor, ToClblast(call.tb), ToClblast(call.ta), call.n, call.m, call.k,
+        lb.offset, call.ob.ld, la.offset, call.oa.ld, lc.offset, call.oc.ld, &queue, temp_size);
     cl::Buffer temp;
     if (status == clblast::StatusCode::kSuccess && temp_size > 0)
       temp = rt.Scratch(temp_size * sizeof(float));
     if (status == clblast::StatusCode::kSuccess) {
-      status = clblast::Gemm<float>(clblast::Layout::kColMajor, ToClblast(call.tb), ToClblast(call.ta), call.n, call.m,
-                                    call.k, call.alpha, lb.mem, lb.offset, call.ob.ld, la.mem, la.offset, call.oa.ld,
-                                    call.beta, lc.mem, lc.offset, call.oc.ld, &queue, nullptr,
-                                    temp ? temp.get() : nullptr);
+      status = clblast::Gemm<float>(
+          clblast::Layout::kColMajor, ToClblast(call.tb), ToClblast(call.ta), call.n, call.m,
+          call.k, call.alpha, lb.mem, lb.offset, call.ob.ld, la.mem, la.offset, call.oa.ld,
+          call.beta, lc.mem, lc.offset, call.oc.ld, &queue, nullptr, temp ? temp.get() : nullptr);
     }
   }
   if (status != clblast::StatusCode::kSuccess) {

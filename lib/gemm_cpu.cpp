@@ -30,7 +30,6 @@ const char kDefines[] = "#define MR 12\n#define NV 2\n";
 constexpr int64_t kMaxChunk = 512;
 constexpr int64_t kSplitTiles = 32;
 
-
 int AsInt(int64_t v, const GemmCall& call) {
   if (v > INT_MAX || v < INT_MIN)
     throw Error(call.Shapes() + ": beyond the 2^31 elements the CPU GEMM kernels address");
@@ -92,7 +91,8 @@ bool CpuGemm(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer* pack
   // one more kernel adds into C.
   const int64_t tiles = blocks * panels * batch;
   const bool split = !call.batched && tiles < kSplitTiles && k >= 4 * kMaxChunk;
-  const int64_t parts = split ? std::min(CeilDiv(k, kMaxChunk / 2), CeilDiv(kSplitTiles, tiles)) : 1;
+  const int64_t parts =
+      split ? std::min(CeilDiv(k, kMaxChunk / 2), CeilDiv(kSplitTiles, tiles)) : 1;
   const int64_t part_length = CeilDiv(k, parts);
 
   const int64_t a_floats = pack_a ? batch * blocks * k * kMr : 0;
@@ -132,15 +132,14 @@ bool CpuGemm(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer* pack
                     int64_t count, float beta, const cl::Buffer& c, int64_t c_offset, int64_t ldc,
                     int64_t c_batch, float alpha, bool with_epilogue) {
     const int mode = !with_epilogue || !epilogue.bias ? 0 : epilogue.relu ? 2 : 1;
-    kernel.SetArgs(AsInt(m, call), AsInt(n, call), AsInt(length, call), alpha, beta,
-                   a_view.buffer, AsInt(a_view.offset + k0 * a_view.step_k, call),
-                   AsInt(a_view.row_or_col, call), AsInt(a_view.step_k, call),
-                   AsInt(a_view.panel, call), static_cast<cl_long>(a_view.batch), b_view.buffer,
-                   AsInt(b_view.offset + k0 * b_view.step_k, call), AsInt(b_view.step_k, call),
-                   AsInt(b_view.panel, call), static_cast<cl_long>(b_view.batch), c,
-                   AsInt(c_offset, call), AsInt(ldc, call), static_cast<cl_long>(c_batch),
-                   mode ? epilogue.bias->buffer : c, mode ? AsInt(epilogue.bias->offset, call) : 0,
-                   mode, blocks_first ? 1 : 0);
+    kernel.SetArgs(
+        AsInt(m, call), AsInt(n, call), AsInt(length, call), alpha, beta, a_view.buffer,
+        AsInt(a_view.offset + k0 * a_view.step_k, call), AsInt(a_view.row_or_col, call),
+        AsInt(a_view.step_k, call), AsInt(a_view.panel, call), static_cast<cl_long>(a_view.batch),
+        b_view.buffer, AsInt(b_view.offset + k0 * b_view.step_k, call), AsInt(b_view.step_k, call),
+        AsInt(b_view.panel, call), static_cast<cl_long>(b_view.batch), c, AsInt(c_offset, call),
+        AsInt(ldc, call), static_cast<cl_long>(c_batch), mode ? epilogue.bias->buffer : c,
+        mode ? AsInt(epilogue.bias->offset, call) : 0, mode, blocks_first ? 1 : 0);
     // One item per work-group: PoCL runs each as plain code (local sizes 2x1, 1x2, 1x4 and 8x1
     // measured no faster on the small train step).
     const size_t first = static_cast<size_t>(blocks_first ? blocks : panels);

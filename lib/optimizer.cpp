@@ -1,10 +1,9 @@
 #include "lib/optimizer.h"
 
-#include <string>
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <string>
 
 namespace silk {
 namespace {

@@ -79,8 +79,9 @@ std::string ReadIfPresent(const std::string& path) {
 // The cache file of a program: named by a hash of the device, its driver and the program text.
 std::string BinaryPath(const std::string& folder, cl_device_id device, const std::string& text) {
   return folder + "/" +
-         Hash(DeviceString(device, CL_DEVICE_NAME) + "\n" + DeviceString(device, CL_DEVICE_VERSION) +
-              "\n" + DeviceString(device, CL_DRIVER_VERSION) + "\n" + text) +
+         Hash(DeviceString(device, CL_DEVICE_NAME) + "\n" +
+              DeviceString(device, CL_DEVICE_VERSION) + "\n" +
+              DeviceString(device, CL_DRIVER_VERSION) + "\n" + text) +
          ".bin";
 }
 

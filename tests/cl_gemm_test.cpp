@@ -160,9 +160,9 @@ TEST(GemmBackends, EveryShapeOfTheSmallAndTinyTrainingSteps) {
 
 TEST(GemmBackends, OddShapesTransposesAlphaBetaAndViews) {
   std::vector<GemmCase> cases;
-  const int64_t shapes[][3] = {{1, 1, 1},   {1, 37, 5},   {13, 1, 7},   {13, 7, 1},
-                               {12, 32, 16}, {25, 33, 17}, {37, 65, 31}, {97, 131, 67},
-                               {11, 95, 300}};
+  const int64_t shapes[][3] = {{1, 1, 1},    {1, 37, 5},    {13, 1, 7},
+                               {13, 7, 1},   {12, 32, 16},  {25, 33, 17},
+                               {37, 65, 31}, {97, 131, 67}, {11, 95, 300}};
   for (const auto& s : shapes) {
     for (int t = 0; t < 4; ++t) {
       const bool ta = t & 1, tb = t & 2;
@@ -221,7 +221,8 @@ TEST(GemmBackends, ChoiceByNameEnvironmentAndDeviceType) {
   {
     std::ofstream out(cache);
     out << R"({"format": "silk-clblast-tuning", "version": 1, "entries": [{"name": "t",
-      "device": ")" << device.device_name << R"(", "precision": 32,
+      "device": ")"
+        << device.device_name << R"(", "precision": 32,
       "kernels": {"GemmRoutine": {"XGEMM_MIN_INDIRECT_SIZE": 64}}, "gemm": "clblast"}]})";
   }
   setenv("SILK_TUNING_FILE", cache.c_str(), 1);
@@ -239,8 +240,8 @@ TEST(GemmBackends, FrozenWeightsArePackedOnceAndGiveTheSameProducts) {
   const Tensor y = MakeTensor(Rt(), {41, 202});
   GemmWeights(Rt(), x, w, y);
   const std::vector<float> unfrozen = Download(Rt(), y);
-  const std::vector<double> want = test::MatMulTransB(test::ToDouble(hx), test::ToDouble(hw), 41,
-                                                      404, 202);
+  const std::vector<double> want =
+      test::MatMulTransB(test::ToDouble(hx), test::ToDouble(hw), 41, 404, 202);
   test::Report("GemmWeights 41x202x404", test::RelativeError(unfrozen, want));
   EXPECT_LE(test::RelativeError(unfrozen, want), 1e-5);
   EXPECT_TRUE(Rt().packed_weights().empty());  // not frozen: nothing kept

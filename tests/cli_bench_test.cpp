@@ -123,7 +123,8 @@ TEST(CliBench, BadOptionsFailWithOneLine) {
 TEST(CliBench, GemmOptionChoosesTheModelsBackend) {
   for (const char* backend : {"cpu", "clblast"}) {
     const Result r = RunBench(std::string("--preset tiny --repeats 1 --batch 2 --only fill --json "
-                                          "--gemm ") + backend);
+                                          "--gemm ") +
+                              backend);
     ASSERT_EQ(r.exit_code, 0) << r.err;
     EXPECT_EQ(nlohmann::json::parse(r.out).at("gemm_backend"), backend);
   }

@@ -321,8 +321,8 @@ TEST(CliFill, FirstRunSaysItCompilesAndLaterRunsReuseTheCompiledKernels) {
   const std::string cache = kTmp + "kernel-cache", pocl = kTmp + "pocl-cache";
   std::system(("rm -rf '" + cache + "' '" + pocl + "'").c_str());
   // SILK_KERNEL_CACHE_WAIT=1: each run waits for its background writer of the binaries.
-  const std::string env = "SILK_KERNEL_CACHE='" + cache + "' POCL_CACHE_DIR='" + pocl +
-                          "' SILK_KERNEL_CACHE_WAIT=1 ";
+  const std::string env =
+      "SILK_KERNEL_CACHE='" + cache + "' POCL_CACHE_DIR='" + pocl + "' SILK_KERNEL_CACHE_WAIT=1 ";
   const std::string fill = env + "silk fill " + kExample + " --gap 100:140 -o " + kTmp;
   Result r = Bash(fill + "cold.bvh");
   ASSERT_EQ(r.exit_code, 0) << r.err;
