@@ -61,8 +61,8 @@ __kernel void pack_panels(__global const float* src, int src_off, int s_k, int s
 
 // op(A)(i, kk) = a[a_off + b * a_b + block * a_p + (i - MR*block) * a_i + kk * a_k]: a row-major
 // or transposed matrix (a_p = MR * a_i), or A packed in MR-wide panels (a_i = 1, a_k = MR,
-// a_p = k_total * MR). op(B)(kk, j) = bm[b_off + b * b_b + panel * b_p + kk * b_k + (j - NR*panel)]:
-// B packed in NR-wide panels (b_k = NR, b_p = k_total * NR) or a row-major B whose n is a multiple
+// a_p = k_total * MR).
+// op(B)(kk, j) = bm[b_off + b * b_b + panel * b_p + kk * b_k + (j - NR*panel)]: B packed in NR-wide panels (b_k = NR, b_p = k_total * NR) or a row-major B whose n is a multiple
 // of NR read in place (b_k = its row stride, b_p = NR). Rows past m read row m-1 (their results
 // are not stored), so the loop has no tail; columns past n are zero in a packed B and not stored.
 // Item (panel, block, b), or (block, panel, b) with blocks_first, computes C rows MR*block ..
@@ -76,7 +76,8 @@ __kernel void gemm_block(int m, int n, int k, float alpha, float beta, __global 
                          int epilogue, int blocks_first) {
   // The range's dimension 0 (the one PoCL walks fastest) is the panel, or with blocks_first the
   // block: consecutive items then share the B panel instead of the A strip.
-  const int panel = get_global_id(blocks_first ? 1 : 0), block = get_global_id(blocks_first ? 0 : 1);
+  const int panel = get_global_id(blocks_first ? 1 : 0);
+  const int block = get_global_id(blocks_first ? 0 : 1);
   const int b = get_global_id(2);
   const int i0 = block * MR, j0 = panel * NR;
   if (i0 >= m || j0 >= n) return;
