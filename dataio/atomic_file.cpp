@@ -184,13 +184,15 @@ void WriteFileAtomically(const std::string& requested, const std::string& bytes)
       throw Error("cannot write to standard output: " + std::string(std::strerror(errno)));
     return;
   }
-  // A symlink stays a symlink: its target is what gets replaced.
-  const std::string path = ResolveSymlinks(requested);
+  // What the name leads to (links followed): a FIFO, a device, /dev/stdout onto a pipe are
+  // written in place through the name itself.
   struct stat st;
-  if (::stat(path.c_str(), &st) == 0) {
+  if (::stat(requested.c_str(), &st) == 0) {
     if (S_ISDIR(st.st_mode)) throw Error("cannot write " + requested + ": it is a directory");
-    if (!S_ISREG(st.st_mode)) return WriteInPlace(path, bytes);
+    if (!S_ISREG(st.st_mode)) return WriteInPlace(requested, bytes);
   }
+  // A symlink stays a symlink: the file it leads to (or would, if dangling) is replaced.
+  const std::string path = ResolveSymlinks(requested);
   const size_t slash = path.rfind('/');
   SweepStaleTemporaries(slash == std::string::npos ? "." : path.substr(0, slash + 1),
                         slash == std::string::npos ? path : path.substr(slash + 1));

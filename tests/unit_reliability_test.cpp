@@ -232,9 +232,12 @@ TEST(AtomicWrite, FifoIsWrittenInPlace) {  // D4
     WriteFileAtomically((dir / "received").string(), bytes);
     ::_exit(0);
   }
-  WriteFileAtomically(fifo.string(), "through the pipe");
+  // Through a symlink to the FIFO (as /dev/stdout leads to a pipe): in place as well.
+  fs::create_symlink("out.fifo", dir / "link");
+  WriteFileAtomically((dir / "link").string(), "through the pipe");
   int status = 0;
   ::waitpid(reader, &status, 0);
+  EXPECT_TRUE(fs::is_symlink(dir / "link"));
   struct stat st;
   ASSERT_EQ(::lstat(fifo.c_str(), &st), 0);
   EXPECT_TRUE(S_ISFIFO(st.st_mode));
