@@ -157,6 +157,7 @@ TEST(ModelFile, LayoutIsStandardSafetensors) {
     total += end - begin;
     const HostTensor& expected = model.tensors.at(name);
     EXPECT_EQ(entry["shape"].get<std::vector<int64_t>>(), expected.shape);
+    if (count == 0) continue;  // no bytes; memcpy/memcmp of null pointers would be UB
     std::vector<float> values(count);
     std::memcpy(values.data(), bytes.data() + 8 + n + begin, count * 4);
     EXPECT_EQ(std::memcmp(values.data(), expected.data.data(), count * 4), 0) << name;
