@@ -5,6 +5,7 @@
 #include "cli/command.h"
 #include "dataio/error.h"
 #include "dataio/lafan1.h"
+#include "lib/distributed.h"
 #include "lib/trainer.h"
 
 namespace silk::cli {
@@ -41,13 +42,16 @@ int Run(const Args& args) {
       "layers", po::value(&layers), "free size: encoder layers")(
       "heads", po::value(&heads), "free size: attention heads")("d-ff", po::value(&d_ff),
                                                                 "free size: feed-forward width")(
-      "batch", po::value(&o.batch)->default_value(o.batch), "windows per batch")(
+      "batch", po::value(&o.batch)->default_value(o.batch),
+      "windows per batch (under mpirun: per rank)")(
       "steps", po::value(&o.steps)->default_value(o.steps), "total optimiser steps")(
       "warmup", po::value(&o.warmup)->default_value(o.warmup), "Noam warm-up steps")(
       "lr-factor", po::value(&o.lr_factor)->default_value(o.lr_factor),
       "Noam factor: lr = factor * d_model^-0.5 * min(s^-0.5, s * warmup^-1.5)")(
       "seed", po::value(&o.seed)->default_value(o.seed), "initialisation and data-order seed")(
-      "device", po::value(&o.device), "OpenCL device (substring of platform/device name)")(
+      "device", po::value(&o.device),
+      "OpenCL device (substring of platform/device name); under mpirun one "
+      "per local rank: a,b,... or the matches in turn")(
       "checkpoint-every", po::value(&o.checkpoint_every)->default_value(o.checkpoint_every),
       "steps between checkpoints")("log-every", po::value(&o.log_every)->default_value(o.log_every),
                                    "steps between progress lines / CSV rows")(
@@ -86,8 +90,12 @@ int Run(const Args& args) {
   if (layers) o.sizes.layers = layers;
   if (heads) o.sizes.heads = heads;
   if (d_ff) o.sizes.d_ff = d_ff;
-  const TrainResult result = Train(o);
-  return result.interrupted ? 130 : 0;
+  try {
+    const TrainResult result = Train(o);
+    return result.interrupted ? 130 : 0;
+  } catch (const OtherRankFailed&) {
+    return 1;  // the failing rank printed the error
+  }
 }
 
 const Registration kRegistration{"train", "train a SILK model on BVH folders", &Run};

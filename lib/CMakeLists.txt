@@ -29,3 +29,8 @@ target_include_directories(silk_lib PUBLIC ${CMAKE_SOURCE_DIR})
 target_compile_definitions(silk_lib PUBLIC CL_TARGET_OPENCL_VERSION=120
                                            CL_USE_DEPRECATED_OPENCL_1_2_APIS)
 target_link_libraries(silk_lib PUBLIC silk_dataio OpenCL::OpenCL clblast nlohmann_json::nlohmann_json)
+if(MPI_CXX_FOUND)
+  target_link_libraries(silk_lib PRIVATE MPI::MPI_CXX)
+  set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/distributed.cpp PROPERTIES
+                              COMPILE_DEFINITIONS SILK_HAVE_MPI)
+endif()

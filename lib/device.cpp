@@ -81,33 +81,57 @@ std::vector<DeviceInfo> ListDevices() {
   return devices;
 }
 
-DeviceInfo SelectDevice(const std::string& selector) {
+namespace {
+
+// The devices a selector (or, empty, SILK_DEVICE) matches, in platform order: every one whose
+// platform or device name contains it; no selector: the GPUs, else the first CPU, else the first
+// device. No match throws silk::Error listing the devices.
+std::vector<DeviceInfo> MatchingDevices(const std::string& selector) {
   std::string wanted = selector;
   if (wanted.empty()) {
     const char* env = std::getenv("SILK_DEVICE");
     if (env) wanted = env;
   }
   const std::vector<DeviceInfo> devices = ListDevices();
+  std::vector<DeviceInfo> matches;
   if (wanted.empty()) {
-    for (const char* type : {"GPU", "CPU"}) {
-      for (const DeviceInfo& d : devices) {
-        if (d.type == type) return d;
-      }
-    }
-    return devices.front();
+    for (const DeviceInfo& d : devices)
+      if (d.type == "GPU") matches.push_back(d);
+    for (const DeviceInfo& d : devices)
+      if (matches.empty() && d.type == "CPU") matches.push_back(d);
+    if (matches.empty()) matches.push_back(devices.front());
+    return matches;
   }
   const std::string needle = Lower(wanted);
   for (const DeviceInfo& d : devices) {
     if (Lower(d.platform_name).find(needle) != std::string::npos ||
         Lower(d.device_name).find(needle) != std::string::npos) {
-      return d;
+      matches.push_back(d);
     }
   }
+  if (!matches.empty()) return matches;
   std::string names;
   for (const DeviceInfo& d : devices) {
     names += (names.empty() ? "" : "; ") + d.platform_name + " / " + d.device_name;
   }
   throw Error("no OpenCL device matches '" + wanted + "' (devices: " + names + ")");
+}
+
+}  // namespace
+
+DeviceInfo SelectDevice(const std::string& selector) { return MatchingDevices(selector).front(); }
+
+DeviceInfo SelectDeviceForRank(const std::string& selector, int local_rank) {
+  std::vector<std::string> entries;
+  for (size_t begin = 0; begin <= selector.size();) {
+    size_t end = selector.find(',', begin);
+    if (end == std::string::npos) end = selector.size();
+    if (end > begin) entries.push_back(selector.substr(begin, end - begin));
+    begin = end + 1;
+  }
+  if (entries.size() > 1) return SelectDevice(entries[local_rank % entries.size()]);
+  const std::vector<DeviceInfo> matches = MatchingDevices(selector);
+  return matches[local_rank % matches.size()];
 }
 
 Runtime::Runtime(const std::string& selector, bool profiling)

@@ -40,6 +40,11 @@ std::vector<DeviceInfo> ListDevices();
 // name". An empty selector uses env SILK_DEVICE; if that is empty too: the first GPU, else the
 // first CPU, else the first device. No match throws silk::Error listing the devices.
 DeviceInfo SelectDevice(const std::string& selector = "");
+// The device local rank `local_rank` of a multi-process `silk train` drives (rank 0 gets what
+// SelectDevice gives). A selector listing devices separated by commas: rank i takes entry
+// i mod count. One selector (or SILK_DEVICE) matching several devices: rank i takes match
+// i mod matches. No selector: rank i takes GPU i mod GPUs, else the first CPU device (shared).
+DeviceInfo SelectDeviceForRank(const std::string& selector, int local_rank);
 
 // Which code computes the GEMMs (lib/gemm.h): CLBlast's kernels (written for GPUs), or silk's
 // own kernels for CPU devices (cl_kernels/gemm_cpu.cl).

@@ -58,6 +58,9 @@ class SilkModel {
   const ModelConfig& config() const { return config_; }
   const std::vector<Parameter>& parameters() const { return parameters_; }
   int64_t parameter_count() const { return parameter_count_; }
+  // Every value / every gradient: the flat buffers, parameter_count() floats from offset 0.
+  Tensor flat_values() const { return TensorOver(values_, 0, {parameter_count_}); }
+  Tensor flat_gradients() const { return TensorOver(grads_, 0, {parameter_count_}); }
   // The parameters in AdamW's form (one flat buffer, so one launch).
   std::vector<AdamW::Parameter> OptimizerParameters() const;
 

@@ -11,9 +11,11 @@
 #include <fstream>
 #include <iostream>
 #include <sstream>
+#include <string_view>
 
 #include "dataio/atomic_file.h"
 #include "dataio/error.h"
+#include "lib/distributed.h"
 #include "lib/elementwise.h"
 #include "lib/loss.h"
 #include "lib/model_io.h"
@@ -26,22 +28,27 @@ namespace {
 std::atomic<bool> g_stop_requested{false};
 extern "C" void RequestStop(int) { g_stop_requested = true; }
 
-// Restores the previous SIGINT/SIGTERM handlers when training ends.
+// Restores the previous SIGINT/SIGTERM/SIGUSR1 handlers when training ends. SIGUSR1 is there
+// for mpirun, which forwards it to every rank (and SIGINT/SIGTERM as a SIGTERM followed by a
+// SIGKILL after odls_base_sigkill_timeout, 1 s by default).
 class StopSignals {
  public:
   StopSignals() {
     g_stop_requested = false;
     old_int_ = std::signal(SIGINT, RequestStop);
     old_term_ = std::signal(SIGTERM, RequestStop);
+    old_usr1_ = std::signal(SIGUSR1, RequestStop);
   }
   ~StopSignals() {
     std::signal(SIGINT, old_int_);
     std::signal(SIGTERM, old_term_);
+    std::signal(SIGUSR1, old_usr1_);
   }
 
  private:
   void (*old_int_)(int);
   void (*old_term_)(int);
+  void (*old_usr1_)(int);
 };
 
 using Clock = std::chrono::steady_clock;
@@ -106,6 +113,21 @@ double MissingFramePositionError(const std::vector<float>& predicted, const Batc
   return count ? sum / count : 0.0;
 }
 
+// Rank 0's normalisation statistics on every rank (computed once, from the same windows).
+void BroadcastNormalisation(const ProcessGroup& group, Normalisation* norm) {
+  std::vector<double>* parts[] = {&norm->input_mean, &norm->input_std, &norm->output_mean,
+                                  &norm->output_std};
+  double sizes[4];
+  for (int i = 0; i < 4; ++i) sizes[i] = static_cast<double>(parts[i]->size());
+  group.Broadcast(sizes, 4);
+  for (int i = 0; i < 4; ++i) {
+    parts[i]->resize(static_cast<size_t>(sizes[i]));
+    group.Broadcast(parts[i]->data(), parts[i]->size());
+  }
+}
+
+TrainResult TrainRank(const TrainOptions& o, const ProcessGroup& group, bool* set_up);
+
 }  // namespace
 
 std::string ResumePathOf(const std::string& model_path) { return model_path + ".resume"; }
@@ -113,7 +135,27 @@ std::string LogPathOf(const std::string& model_path) { return model_path + ".log
 std::string CachePathOf(const std::string& model_path) { return model_path + ".cache"; }
 
 TrainResult Train(const TrainOptions& o) {
+  const ProcessGroup& group = ProcessGroup::World();
+  bool set_up = false;
+  try {
+    return TrainRank(o, group, &set_up);
+  } catch (const OtherRankFailed&) {
+    throw;
+  } catch (const std::exception& e) {
+    if (!group.distributed()) throw;
+    // Set-up errors (bad input: every rank sees the same) end the job with one line from the
+    // lowest failing rank; later ones, e.g. a device failing on one rank, end it at once.
+    if (!set_up) group.Agree(e.what());
+    group.AbortJob(e.what());
+    throw;
+  }
+}
+
+namespace {
+
+TrainResult TrainRank(const TrainOptions& o, const ProcessGroup& group, bool* set_up) {
   namespace fs = std::filesystem;
+  const bool lead = group.rank() == 0;  // prints, logs, validates and checkpoints
   CheckDataOptions(o.data_options);
   if (o.batch < 1) throw Error("--batch must be at least 1");
   if (o.steps < 1) throw Error("--steps must be at least 1");
@@ -128,12 +170,20 @@ TrainResult Train(const TrainOptions& o) {
   if (o.resume && !fs::exists(resume_path))
     throw Error("--resume: no checkpoint " + resume_path + " to resume from");
   auto say = [&](const std::string& line) {
-    if (!o.quiet) std::cerr << "silk train: " << line << "\n";
+    if (!o.quiet && lead) std::cerr << "silk train: " << line << "\n";
   };
 
   // ---- Data ----
   const auto data_start = Clock::now();
   const std::vector<std::string> files = SelectBvhFiles(o.data, o.subjects);
+  if (group.distributed()) {
+    // Each rank first fills the feature cache for its share of the files (entries are written
+    // atomically), so that every file is parsed once, in parallel; then all load from the cache.
+    std::vector<std::string> share;
+    for (size_t i = group.rank(); i < files.size(); i += group.size()) share.push_back(files[i]);
+    if (!share.empty()) LoadTrainingCorpus(share, CachePathOf(o.out), o.data_options);
+    group.Agree("");
+  }
   CorpusLoadStats load_stats;
   const TrainingCorpus corpus =
       LoadTrainingCorpus(files, CachePathOf(o.out), o.data_options, &load_stats);
@@ -158,7 +208,7 @@ TrainResult Train(const TrainOptions& o) {
   config.keypos = o.data_options.keyframe_position;
   config.Validate();
 
-  cl::Runtime rt(o.device);
+  cl::Runtime rt(cl::SelectDeviceForRank(o.device, group.local_rank()));
   SilkModel model(rt, config);
   model.Initialize(o.seed);
   AdamW optimiser(rt, model.OptimizerParameters());
@@ -232,20 +282,32 @@ TrainResult Train(const TrainOptions& o) {
       throw Error(resume_path +
                   " exists: pass --resume to continue that run, or remove it to "
                   "start over");
-    norm = ComputeNormalisation(corpus, train_windows, o.data_options);
-    // The model and resume files hold float32 statistics: train with exactly those, so that a
-    // resumed run (and inference) normalises with the same numbers as this one.
-    for (std::vector<double>* v :
-         {&norm.input_mean, &norm.input_std, &norm.output_mean, &norm.output_std})
-      for (double& x : *v) x = static_cast<float>(x);
+    if (lead) {  // the others get these statistics from rank 0 below
+      norm = ComputeNormalisation(corpus, train_windows, o.data_options);
+      // The model and resume files hold float32 statistics: train with exactly those, so that a
+      // resumed run (and inference) normalises with the same numbers as this one.
+      for (std::vector<double>* v :
+           {&norm.input_mean, &norm.input_std, &norm.output_mean, &norm.output_std})
+        for (double& x : *v) x = static_cast<float>(x);
+    }
   }
+  group.Agree("");  // every rank is set up: the errors of bad input are behind
+  *set_up = true;
+  if (!o.resume) BroadcastNormalisation(group, &norm);
+  const int global_batch = o.batch * group.size();  // windows per optimiser step, all ranks
+  training_options["batch"] = global_batch;
+  if (group.distributed()) training_options["ranks"] = group.size();
   say(std::to_string(files.size()) + " files (" + std::to_string(load_stats.from_cache) +
       " from cache) in " + Duration(SecondsSince(data_start)) + "; " +
       std::to_string(split.train.size()) + " training takes, " +
       std::to_string(train_windows.size()) + " windows; " +
       std::to_string(validation_windows.size()) + " validation windows; " + config.preset +
       " model, " + std::to_string(model.parameter_count()) + " parameters on " +
-      rt.device().device_name);
+      rt.device().device_name +
+      (group.distributed()
+           ? "; " + std::to_string(group.size()) + " ranks of batch " + std::to_string(o.batch) +
+                 " (" + std::to_string(global_batch) + " windows a step)"
+           : std::string()));
 
   // ---- Checkpoints ----
   auto write_checkpoint = [&]() {
@@ -279,7 +341,8 @@ TrainResult Train(const TrainOptions& o) {
 
   // ---- Log ----
   const std::string log_path = LogPathOf(o.out);
-  {
+  std::ofstream log;
+  if (lead) {
     // Keep the rows of steps already made (a resumed run rewrites what came after). A row cut
     // short by a kill, a blank or foreign line is dropped, not parsed.
     const std::string header =
@@ -299,8 +362,8 @@ TrainResult Train(const TrainOptions& o) {
       }
     }
     WriteFileAtomically(log_path, text);
+    log.open(log_path, std::ios::app);
   }
-  std::ofstream log(log_path, std::ios::app);
 
   // ---- Memory plan: the largest batch once, then the arena must not grow ----
   const int max_frames = WindowFeatureFramesFor(o.data_options.max_missing);
@@ -310,13 +373,15 @@ TrainResult Train(const TrainOptions& o) {
   Tensor loss_sum = MakeTensor(rt, {1});
   Zero(rt, loss_sum);
   Arena arena(rt);
-  auto run_step = [&](int frames, bool backward) {
+  // The loss is the mean over the rows of `loss_batch` windows: the global batch in training,
+  // so that the ranks' gradients (of their own windows) sum to the gradient of the whole batch.
+  auto run_step = [&](int frames, bool backward, int loss_batch) {
     const int64_t rows = int64_t{o.batch} * frames;
     Tensor x = TensorOver(inputs_buffer.buffer, 0, {rows, config.d_in});
     Tensor target = TensorOver(targets_buffer.buffer, 0, {rows, config.d_out});
     arena.Reset();
     Tensor y = model.Forward(arena, x, o.batch, frames);
-    const float n = float(rows * config.d_out);
+    const float n = float(int64_t{loss_batch} * frames * config.d_out);
     L1LossForward(rt, y, target, nullptr, n, loss);
     if (backward) {
       Tensor dy = arena.Alloc({rows, config.d_out});
@@ -327,13 +392,14 @@ TrainResult Train(const TrainOptions& o) {
   };
   Zero(rt, inputs_buffer);
   Zero(rt, targets_buffer);
-  run_step(max_frames, true);
+  run_step(max_frames, true, o.batch);
   arena.set_growth_allowed(false);
   rt.Finish();
 
   // ---- Validation: fixed batches at three gap lengths ----
   std::vector<Batch> validation_batches;
   for (int missing : {5, 15, 30}) {
+    if (!lead) break;
     for (size_t begin = 0; begin + o.batch <= validation_windows.size(); begin += o.batch) {
       std::vector<WindowRef> part(validation_windows.begin() + begin,
                                   validation_windows.begin() + begin + o.batch);
@@ -349,13 +415,56 @@ TrainResult Train(const TrainOptions& o) {
       Tensor t = TensorOver(targets_buffer.buffer, 0, {int64_t{b.batch} * b.frames, config.d_out});
       Upload(rt, x, b.inputs);
       Upload(rt, t, b.outputs);
-      Tensor y = run_step(b.frames, false);
+      Tensor y = run_step(b.frames, false, b.batch);
       l1 += Download(rt, loss)[0];
       pos += MissingFramePositionError(Download(rt, y), b, norm, joints);
     }
     const double n = static_cast<double>(validation_batches.size());
     *position_error = pos / n;
     return l1 / n;
+  };
+
+  // ---- Several ranks: gradients summed on the host, weights checked at checkpoints ----
+  std::vector<float> exchange;  // every gradient, then the stop flag
+  if (group.distributed()) exchange.resize(model.parameter_count() + 1);
+  double allreduce_seconds = 0, copy_seconds = 0;
+  // Sums this step's gradients over the ranks (and the ranks' stop flags: one stopping rank
+  // stops all at the same step); returns whether some rank was asked to stop.
+  auto sum_gradients = [&](bool stop) {
+    const Tensor grads = model.flat_gradients();
+    const size_t bytes = static_cast<size_t>(grads.numel()) * sizeof(float);
+    rt.Finish();  // this rank's backward
+    const auto copied_out = Clock::now();
+    rt.queue().Read(grads.buffer, 0, bytes, exchange.data());
+    exchange.back() = stop ? 1.0f : 0.0f;
+    const auto summing = Clock::now();
+    group.Sum(exchange.data(), exchange.size());
+    const auto summed = Clock::now();
+    rt.queue().Write(grads.buffer, 0, bytes, exchange.data());
+    allreduce_seconds += std::chrono::duration<double>(summed - summing).count();
+    copy_seconds +=
+        std::chrono::duration<double>(summing - copied_out).count() + SecondsSince(summed);
+    return exchange.back() > 0;
+  };
+  // Every rank adds the same sums in the same order, so the weights stay identical; each
+  // checkpoint confirms it (and should they ever differ, carries on with rank 0's).
+  auto confirm_identical_weights = [&]() {
+    if (!group.distributed()) return;
+    std::vector<float> values = Download(rt, model.flat_values());
+    const uint64_t hash = std::hash<std::string_view>{}(std::string_view(
+        reinterpret_cast<const char*>(values.data()), values.size() * sizeof(float)));
+    uint64_t lowest, highest;
+    group.MinMax(hash, &lowest, &highest);
+    if (lowest == highest) return;
+    say("warning: the ranks' weights differ at step " + std::to_string(step) +
+        "; going on with rank 0's");
+    group.Broadcast(values.data(), values.size());
+    Upload(rt, model.flat_values(), values);
+    std::vector<float> m, v;
+    optimiser.SaveState(&m, &v);
+    group.Broadcast(m.data(), m.size());
+    group.Broadcast(v.data(), v.size());
+    optimiser.LoadState(m, v, optimiser.step());
   };
 
   // ---- Loop ----
@@ -368,38 +477,46 @@ TrainResult Train(const TrainOptions& o) {
   while (step < o.steps) {
     ++step;
     const int missing = DrawMissingLength(rng, o.data_options.max_missing);
-    const Batch batch = MakeBatch(corpus, sampler.Next(o.batch), missing, norm, o.data_options);
+    // Every rank draws the whole global batch (the same windows whatever the number of ranks)
+    // and trains on its slice of it.
+    const std::vector<WindowRef> windows = sampler.Next(global_batch);
+    const auto first = windows.begin() + int64_t{group.rank()} * o.batch;
+    const Batch batch = MakeBatch(corpus, std::vector<WindowRef>(first, first + o.batch), missing,
+                                  norm, o.data_options);
     Upload(rt, TensorOver(inputs_buffer.buffer, 0, {int64_t{o.batch} * batch.frames, config.d_in}),
            batch.inputs);
     Upload(rt,
            TensorOver(targets_buffer.buffer, 0, {int64_t{o.batch} * batch.frames, config.d_out}),
            batch.outputs);
-    run_step(batch.frames, true);
+    run_step(batch.frames, true, global_batch);
     Accumulate(rt, loss_sum, loss);
+    // Read the flag once: a signal that comes later (e.g. during the validation below) is
+    // handled after the next step, which then validates, logs and checkpoints.
+    bool stop = g_stop_requested;
+    if (group.distributed()) stop = sum_gradients(stop);
     const double lr = NoamLearningRate(o.lr_factor, config.d_model, step, o.warmup);
     optimiser.Step(static_cast<float>(lr));
     ++interval_steps;
 
-    // Read the flag once: a signal that comes later (e.g. during the validation below) is
-    // handled after the next step, which then validates, logs and checkpoints.
-    const bool stop = g_stop_requested;
     const bool last = step == o.steps || stop;
     if (step % o.validate_every == 0 || last) {
       if (!validation_batches.empty()) validation_loss = validate(&validation_position);
     }
     if (step % o.log_every == 0 || last) {
-      const double mean_loss = Download(rt, loss_sum)[0] / interval_steps;
+      double loss_total = Download(rt, loss_sum)[0];  // this rank's share of the mean loss
+      group.Sum(&loss_total, 1);
+      const double mean_loss = loss_total / interval_steps;
       Zero(rt, loss_sum);
       const double seconds = SecondsSince(interval_start);
-      const double samples_per_second = interval_steps * o.batch / seconds;
+      const double samples_per_second = interval_steps * global_batch / seconds;
       const double eta = (o.steps - step) * seconds / interval_steps;
       const float grad_norm = optimiser.LastGradientNorm();
       char row[256];
       std::snprintf(row, sizeof row, "%lld,%.6f,%.6f,%.4f,%.6e,%.4f,%.1f,%.1f",
                     static_cast<long long>(step), mean_loss, validation_loss, validation_position,
                     lr, grad_norm, samples_per_second, elapsed_before + SecondsSince(start));
-      log << row << "\n" << std::flush;
-      if (!o.quiet) {
+      if (lead) log << row << "\n" << std::flush;
+      if (!o.quiet && lead) {
         char validation_text[64] = "-";  // no validation yet
         if (validation_loss >= 0)
           std::snprintf(validation_text, sizeof validation_text, "%.4f (%.2f cm)", validation_loss,
@@ -415,7 +532,10 @@ TrainResult Train(const TrainOptions& o) {
       interval_start = Clock::now();
       interval_steps = 0;
     }
-    if (step % o.checkpoint_every == 0 || last) write_checkpoint();
+    if (step % o.checkpoint_every == 0 || last) {
+      confirm_identical_weights();
+      if (lead) write_checkpoint();
+    }
     if (stop) {
       result.interrupted = true;
       say("interrupted: checkpoint written at step " + std::to_string(step) + " (" + o.out +
@@ -423,13 +543,23 @@ TrainResult Train(const TrainOptions& o) {
       break;
     }
   }
-  if (step == first_step) write_checkpoint();  // nothing left to do; still leave a model
+  if (step == first_step && lead) write_checkpoint();  // nothing left to do; still leave a model
   result.step = step;
   result.last_validation = validation_loss;
   say("done: " + std::to_string(step - first_step) + " steps in " + Duration(SecondsSince(start)) +
       "; model " + o.out + ", peak device memory " +
       std::to_string((arena.reserved_bytes() + model.parameter_count() * 8 * 2) >> 20) + " MiB");
+  if (group.distributed() && step > first_step) {
+    const double per_step = 1000.0 / double(step - first_step);
+    char text[160];
+    std::snprintf(text, sizeof text,
+                  "%d ranks: all-reduce %.2f ms/step, gradient copies device<->host %.2f ms/step",
+                  group.size(), allreduce_seconds * per_step, copy_seconds * per_step);
+    say(text);
+  }
   return result;
 }
+
+}  // namespace
 
 }  // namespace silk

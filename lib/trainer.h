@@ -5,6 +5,12 @@
 // order + RNG, for --resume), M.log.csv (every logged step), M.cache/ (features per BVH file).
 // Checkpoints (model and resume file) are written atomically every `checkpoint_every` steps,
 // at the end, and on SIGINT/SIGTERM; a kill -9 leaves the last checkpoint loadable.
+//
+// Under an MPI launcher (`mpirun -np N silk train`, silk built with Open MPI; docs/training.md)
+// the N processes train one model data-parallel: each drives one device (SelectDeviceForRank by
+// local rank), draws the same global batch of N x `batch` windows and trains on its slice; the
+// gradients are summed over the ranks before every step, so all hold the same weights. Rank 0
+// alone prints, logs, validates and checkpoints; a stop on any rank stops all at one step.
 
 #include <cstdint>
 #include <optional>
@@ -21,14 +27,14 @@ struct TrainOptions {
   std::vector<int> subjects;                                 // empty = every file
   std::optional<std::vector<std::string>> validation_takes;  // nullopt = the default
   DataOptions data_options;
-  ModelConfig sizes;  // preset name and sizes; d_in/d_out are set from the data
-  int batch = 64;
+  ModelConfig sizes;     // preset name and sizes; d_in/d_out are set from the data
+  int batch = 64;        // windows per step (per rank: a step of N ranks trains on N x batch)
   int64_t steps = 1000;  // total steps of the run (a resumed run continues up to it)
   int64_t warmup = 1000;
   double lr_factor = 0.5;
   uint64_t seed = 1;
   std::string out = "model.safetensors";
-  std::string device;
+  std::string device;  // SelectDeviceForRank: several ranks may list one device each, a,b,...
   int64_t checkpoint_every = 500;
   int64_t log_every = 25;
   int64_t validate_every = 250;
@@ -44,6 +50,8 @@ struct TrainResult {
   bool interrupted = false;     // stopped by SIGINT/SIGTERM after writing a checkpoint
 };
 
+// Throws silk::Error for bad input; with several ranks, set-up errors are reported by the lowest
+// failing rank and the other ranks throw OtherRankFailed (lib/distributed.h).
 TrainResult Train(const TrainOptions& options);
 
 // The paths next to the model.

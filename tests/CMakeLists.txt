@@ -44,3 +44,7 @@ foreach(src IN LISTS SILK_TEST_SOURCES)
   endforeach()
 endforeach()
 file(MAKE_DIRECTORY ${CMAKE_BINARY_DIR}/test-tmp)
+# mpirun for cli_mpi_test (skipped when silk is built without MPI).
+if(TARGET cli_mpi_test AND MPI_CXX_FOUND AND MPIEXEC_EXECUTABLE)
+  target_compile_definitions(cli_mpi_test PRIVATE SILK_MPIRUN="${MPIEXEC_EXECUTABLE}")
+endif()

@@ -1,0 +1,297 @@
+// mpirun -np 2 silk train (docs/training.md, "Several devices"): two ranks of half the batch
+// train the same weights and loss curve as one process of the whole batch, resume works from a
+// checkpoint of either rank count, a SIGINT on one rank stops both with one checkpoint, a rank
+// that dies ends the job, bad input gives one error line. Real LaFAN1 takes, the tiny preset.
+// Skipped when silk was built without MPI (no libopenmpi-dev).
+
+#include <fcntl.h>
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "dataio/atomic_file.h"
+#include "dataio/svg_plot.h"
+#include "lib/model_file.h"
+
+namespace silk {
+namespace {
+
+namespace fs = std::filesystem;
+
+#ifdef SILK_MPIRUN
+const std::string kMpirun = SILK_MPIRUN;
+#else
+const std::string kMpirun;
+#endif
+const std::string kSilk = SILK_EXECUTABLE;
+const std::string kLafan = std::string(SILK_SHARED_DATA) + "/lafan1/";
+const std::string kTmp = std::string(SILK_TEST_TMP) + "/cli_mpi/";
+const std::string kCache = kTmp + "shared.cache";
+// As root (CI), with more ranks than cores, not bound to cores (the machine is shared).
+const std::string kLaunch = kMpirun + " --allow-run-as-root --oversubscribe --bind-to none -np ";
+
+// Two training takes, one validation take, the tiny model, validation every 10 steps.
+std::string Data() {
+  return "train --data " + kLafan + "walk4_subject1.bvh " + kLafan + "dance1_subject1.bvh " +
+         kLafan + "push1_subject2.bvh --validation-takes push1_subject2 --preset tiny --warmup 20 "
+         "--validation-windows 64 --validate-every 10 --log-every 5 --seed 3 ";
+}
+
+#define SKIP_WITHOUT_MPI() \
+  if (kMpirun.empty()) GTEST_SKIP() << "silk was built without MPI (install libopenmpi-dev)"
+
+struct Result {
+  int exit_code = -1;
+  std::string err;
+};
+
+// "silk ARGS" in one process (ranks == 0) or under mpirun -np RANKS, stderr kept.
+Result Train(int ranks, const std::string& args, const std::string& name) {
+  const std::string stderr_path = kTmp + name + ".stderr";
+  const std::string launcher = ranks > 0 ? kLaunch + std::to_string(ranks) + " " : "";
+  const std::string command =
+      "timeout 600 " + launcher + kSilk + " " + args + " 2>" + stderr_path + " >/dev/null";
+  const int status = std::system(command.c_str());
+  Result r;
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  r.err = ReadWholeFile(stderr_path);
+  return r;
+}
+
+std::string FreshModel(const std::string& name) {
+  fs::create_directories(kCache);
+  const std::string model = kTmp + name + ".safetensors";
+  for (const char* suffix : {"", ".resume", ".log.csv", ".cache"}) fs::remove_all(model + suffix);
+  fs::create_directory_symlink(kCache, model + ".cache");
+  return model;
+}
+
+int Count(const std::string& text, const std::string& word) {
+  int n = 0;
+  for (size_t at = text.find(word); at != std::string::npos; at = text.find(word, at + 1)) ++n;
+  return n;
+}
+
+// The largest |a - b| / |b| (L2 norms) over the tensors of two model files; `worst` names it.
+double WorstRelativeDifference(const std::string& a_path, const std::string& b_path,
+                               std::string* worst) {
+  const ModelFile a = LoadModelFile(a_path), b = LoadModelFile(b_path);
+  EXPECT_EQ(a.tensors.size(), b.tensors.size());
+  double largest = 0;
+  for (const auto& [name, ta] : a.tensors) {
+    const HostTensor& tb = b.tensors.at(name);
+    EXPECT_EQ(ta.data.size(), tb.data.size()) << name;
+    double diff = 0, norm = 0;
+    for (size_t i = 0; i < ta.data.size() && i < tb.data.size(); ++i) {
+      diff += (double(ta.data[i]) - tb.data[i]) * (double(ta.data[i]) - tb.data[i]);
+      norm += double(tb.data[i]) * tb.data[i];
+    }
+    const double relative = norm > 0 ? std::sqrt(diff / norm) : std::sqrt(diff);
+    if (relative >= largest) {
+      largest = relative;
+      *worst = name;
+    }
+  }
+  return largest;
+}
+
+// Rows of the two logs: the same steps; loss, validation loss and gradient norm within
+// `tolerance` relative, `early_tolerance` up to step `early_steps`; printed.
+void ExpectSameLossCurve(const std::string& a_model, const std::string& b_model,
+                         double tolerance, double early_tolerance = 1e-5, int early_steps = 25) {
+  const CsvTable a = ReadCsvTable(a_model + ".log.csv"), b = ReadCsvTable(b_model + ".log.csv");
+  ASSERT_EQ(a.rows.size(), b.rows.size());
+  ASSERT_FALSE(a.rows.empty());
+  for (size_t i = 0; i < a.rows.size(); ++i) {
+    EXPECT_EQ(a.rows[i][0], b.rows[i][0]);
+    for (int column : {1, 2, 5}) {  // loss, validation_loss, grad_norm
+      const double relative = a.rows[i][0] <= early_steps ? early_tolerance : tolerance;
+      EXPECT_NEAR(a.rows[i][column], b.rows[i][column], relative * std::abs(b.rows[i][column]))
+          << "step " << a.rows[i][0] << " column " << column;
+    }
+    std::printf("step %3.0f  loss %.6f / %.6f  validation %.6f / %.6f\n", a.rows[i][0],
+                a.rows[i][1], b.rows[i][1], a.rows[i][2], b.rows[i][2]);
+  }
+}
+
+double ModelStep(const std::string& model) {
+  const CsvTable log = ReadCsvTable(model + ".log.csv");
+  return log.rows.empty() ? -1 : log.rows.back()[0];
+}
+
+TEST(CliMpi, TwoRanksOfBatch32EqualOneProcessOfBatch64) {
+  SKIP_WITHOUT_MPI();
+  const std::string one = FreshModel("one"), two = FreshModel("two");
+  const std::string args = Data() + "--steps 50 ";
+  Result r = Train(0, args + "--batch 64 -o " + one, "one");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = Train(2, args + "--batch 32 -o " + two, "two");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  // Rank 0 alone prints; the weights were the same at the checkpoint; the exchange was timed.
+  EXPECT_EQ(Count(r.err, "silk train: done: 50 steps"), 1) << r.err;
+  EXPECT_EQ(Count(r.err, "2 ranks of batch 32 (64 windows a step)"), 1) << r.err;
+  EXPECT_EQ(Count(r.err, "2 ranks: all-reduce "), 1) << r.err;
+  EXPECT_EQ(Count(r.err, "differ"), 0) << r.err;
+  std::string worst;
+  const double relative = WorstRelativeDifference(two, one, &worst);
+  std::printf("worst tensor %s: |two - one| / |one| = %.3g\n", worst.c_str(), relative);
+  // Not 1e-5: the ranks add their halves of each gradient sum in another order than one GEMM
+  // over the whole batch (float rounding, ~1e-7), and 50 AdamW steps at the tiny preset's
+  // learning rate (1.4e-2 at its peak) amplify that; one process with the other GEMM backend
+  // differs from itself more (docs/training.md, "Several devices"). Measured here: 4.1e-3.
+  EXPECT_LT(relative, 1e-2) << worst;
+  // The loss curves: the same to 1e-5 for the first 25 steps, to 1e-3 after.
+  ExpectSameLossCurve(two, one, 1e-3);
+}
+
+TEST(CliMpi, ResumeWithTwoRanksFromOneAndWithOneFromTwo) {
+  SKIP_WITHOUT_MPI();
+  const std::string whole = FreshModel("whole"), up = FreshModel("up"), down = FreshModel("down");
+  const std::string args = Data() + "--batch 16 ";
+  Result r = Train(0, args + "--steps 20 -o " + whole, "whole");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  // 1 rank of 16, then 2 ranks of 8 (the same global batch, so the same run).
+  ASSERT_EQ(Train(0, args + "--steps 10 -o " + up, "up-1").exit_code, 0);
+  r = Train(2, Data() + "--batch 8 --steps 20 --resume -o " + up, "up-2");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(Count(r.err, "resuming"), 1) << r.err;
+  // 2 ranks of 8, then 1 rank of 16.
+  ASSERT_EQ(Train(2, Data() + "--batch 8 --steps 10 -o " + down, "down-1").exit_code, 0);
+  r = Train(0, args + "--steps 20 --resume -o " + down, "down-2");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  for (const std::string& model : {up, down}) {
+    std::string worst;
+    const double relative = WorstRelativeDifference(model, whole, &worst);
+    std::printf("%s: worst tensor %s, relative %.3g\n", model.c_str(), worst.c_str(), relative);
+    EXPECT_LT(relative, 1e-2) << model << " " << worst;  // as above
+    EXPECT_EQ(ModelStep(model), 20);
+    ExpectSameLossCurve(model, whole, 1e-3, 1e-5, 10);
+  }
+}
+
+TEST(CliMpi, BadInputGivesOneErrorLine) {
+  SKIP_WITHOUT_MPI();
+  const std::string model = FreshModel("bad");
+  Result r = Train(2, "train --data " + kTmp + "no-such-folder --preset tiny -o " + model, "bad");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_EQ(Count(r.err, "silk train: error:"), 1) << r.err;
+  EXPECT_EQ(Count(r.err, "no-such-folder"), 1) << r.err;
+  EXPECT_FALSE(fs::exists(model));
+  // A checkpoint to resume that is not there: the same on every rank, one line.
+  r = Train(2, Data() + "--steps 3 --resume -o " + model, "bad-resume");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_EQ(Count(r.err, "silk train: error: --resume: no checkpoint"), 1) << r.err;
+}
+
+// The pids of mpirun's children (the ranks), by OMPI_COMM_WORLD_RANK.
+std::vector<pid_t> Ranks(pid_t mpirun, int count) {
+  std::vector<pid_t> ranks(count, -1);
+  for (const auto& entry : fs::directory_iterator("/proc")) {
+    const std::string name = entry.path().filename();
+    if (name.find_first_not_of("0123456789") != std::string::npos) continue;
+    std::ifstream stat(entry.path() / "stat");
+    std::string line;
+    std::getline(stat, line);
+    const size_t close = line.rfind(')');
+    if (close == std::string::npos) continue;
+    std::istringstream fields(line.substr(close + 2));
+    char state;
+    pid_t parent = 0;
+    fields >> state >> parent;
+    if (parent != mpirun) continue;
+    std::ifstream environ(entry.path() / "environ");
+    std::string variable;
+    while (std::getline(environ, variable, '\0')) {
+      if (variable.rfind("OMPI_COMM_WORLD_RANK=", 0) == 0) {
+        const int rank = std::stoi(variable.substr(21));
+        if (rank < count) ranks[rank] = std::stoi(name);
+      }
+    }
+  }
+  return ranks;
+}
+
+// mpirun -np 2 silk train ... in the background; waits until the log has a row.
+pid_t StartTwoRanks(const std::string& model, const std::string& stderr_path) {
+  std::vector<std::string> args;
+  std::istringstream words(kLaunch + "2 " + kSilk + " " + Data() +
+                           "--batch 8 --steps 100000 --log-every 1 -o " + model);
+  for (std::string w; words >> w;) args.push_back(w);
+  const pid_t pid = fork();
+  if (pid == 0) {
+    const int err = open(stderr_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    dup2(err, 2);
+    dup2(open("/dev/null", O_WRONLY), 1);
+    std::vector<char*> argv;
+    for (std::string& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    execv(argv[0], argv.data());
+    _exit(127);
+  }
+  const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(300);
+  while (std::chrono::steady_clock::now() < end && ModelStep(model) < 2)
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  return pid;
+}
+
+int WaitExitCode(pid_t pid) {
+  int status = 0;
+  waitpid(pid, &status, 0);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+TEST(CliMpi, SigintOnOneRankStopsBothWithOneCheckpoint) {
+  SKIP_WITHOUT_MPI();
+  const std::string model = FreshModel("sigint"), stderr_path = kTmp + "sigint.stderr";
+  const pid_t mpirun = StartTwoRanks(model, stderr_path);
+  ASSERT_GE(ModelStep(model), 2) << ReadWholeFile(stderr_path);
+  const std::vector<pid_t> ranks = Ranks(mpirun, 2);
+  ASSERT_GT(ranks[1], 0);
+  kill(ranks[1], SIGINT);  // rank 1 only: rank 0 stops at the same step
+  const int code = WaitExitCode(mpirun);
+  const std::string err = ReadWholeFile(stderr_path);
+  EXPECT_NE(code, 0) << err;
+  EXPECT_EQ(Count(err, "interrupted: checkpoint written at step"), 1) << err;
+  // The checkpoint is of the step the log ends at, and it resumes with one rank.
+  const double stopped = ModelStep(model);
+  EXPECT_EQ(double(LoadModelFile(model).meta.training_step), stopped);
+  const int64_t target = static_cast<int64_t>(stopped) + 2;
+  const Result r = Train(0, Data() + "--batch 16 --log-every 1 --steps " + std::to_string(target) +
+                                " --resume -o " + model,
+                         "sigint-resume");
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(ModelStep(model), target);
+}
+
+TEST(CliMpi, RankThatDiesEndsTheJob) {
+  SKIP_WITHOUT_MPI();
+  const std::string model = FreshModel("dies"), stderr_path = kTmp + "dies.stderr";
+  const pid_t mpirun = StartTwoRanks(model, stderr_path);
+  ASSERT_GE(ModelStep(model), 2) << ReadWholeFile(stderr_path);
+  const std::vector<pid_t> ranks = Ranks(mpirun, 2);
+  ASSERT_GT(ranks[1], 0);
+  kill(ranks[1], SIGKILL);
+  const auto start = std::chrono::steady_clock::now();
+  const int code = WaitExitCode(mpirun);
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const std::string err = ReadWholeFile(stderr_path);
+  EXPECT_NE(code, 0) << err;
+  EXPECT_LT(seconds, 60) << err;
+  EXPECT_NE(err.find("rank 1"), std::string::npos) << err;  // mpirun names the rank
+  EXPECT_NE(err.find("signal 9"), std::string::npos) << err;
+}
+
+}  // namespace
+}  // namespace silk
