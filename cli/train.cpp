@@ -23,7 +23,9 @@ std::vector<std::string> SplitCommas(const std::string& text) {
   return out;
 }
 
-int Run(const Args& args) {
+bool g_training = false;  // options parsed, Train called
+
+int RunTrain(const Args& args) {
   namespace po = boost::program_options;
   TrainOptions o;
   std::string preset = "small", subjects, validation, pose_space = "root", velocity = "input",
@@ -90,11 +92,20 @@ int Run(const Args& args) {
   if (layers) o.sizes.layers = layers;
   if (heads) o.sizes.heads = heads;
   if (d_ff) o.sizes.d_ff = d_ff;
+  g_training = true;
+  const TrainResult result = Train(o);
+  return result.interrupted ? 130 : 0;
+}
+
+int Run(const Args& args) {
   try {
-    const TrainResult result = Train(o);
-    return result.interrupted ? 130 : 0;
+    return RunTrain(args);
   } catch (const OtherRankFailed&) {
     return 1;  // the failing rank printed the error
+  } catch (const Error&) {
+    // Under mpirun every rank parses the same command line: rank 0 alone says what is wrong.
+    if (!g_training && ProcessGroup::LaunchedRank() > 0) return 1;
+    throw;
   }
 }
 

@@ -38,6 +38,12 @@ void FinalizeMpi() {
 
 }  // namespace
 
+int ProcessGroup::LaunchedRank() {
+  for (const char* name : {"OMPI_COMM_WORLD_RANK", "PMIX_RANK", "PMI_RANK"})
+    if (const char* value = std::getenv(name)) return std::atoi(value);
+  return 0;
+}
+
 ProcessGroup& ProcessGroup::World() {
   static ProcessGroup* world = [] {
     auto* group = new ProcessGroup();

@@ -23,6 +23,9 @@ class ProcessGroup {
   // launcher (and finalised at exit). Not thread-safe.
   static ProcessGroup& World();
 
+  // The rank an MPI launcher gave this process, from its environment, without MPI (0: none).
+  static int LaunchedRank();
+
   int rank() const { return rank_; }
   int size() const { return size_; }
   // Rank and size among the processes on this host (which device a rank drives).

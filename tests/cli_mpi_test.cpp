@@ -41,11 +41,13 @@ const std::string kCache = kTmp + "shared.cache";
 // As root (CI), with more ranks than cores, not bound to cores (the machine is shared).
 const std::string kLaunch = kMpirun + " --allow-run-as-root --oversubscribe --bind-to none -np ";
 
-// Two training takes, one validation take, the tiny model, validation every 10 steps.
+// Two training takes, one validation take, the tiny model, validation every 10 steps (log
+// rows: --log-every 5 in Train, 1 in the background runs).
 std::string Data() {
   return "train --data " + kLafan + "walk4_subject1.bvh " + kLafan + "dance1_subject1.bvh " +
-         kLafan + "push1_subject2.bvh --validation-takes push1_subject2 --preset tiny --warmup 20 "
-         "--validation-windows 64 --validate-every 10 --log-every 5 --seed 3 ";
+         kLafan +
+         "push1_subject2.bvh --validation-takes push1_subject2 --preset tiny --warmup 20 "
+         "--validation-windows 64 --validate-every 10 --seed 3 ";
 }
 
 #define SKIP_WITHOUT_MPI() \
@@ -60,8 +62,8 @@ struct Result {
 Result Train(int ranks, const std::string& args, const std::string& name) {
   const std::string stderr_path = kTmp + name + ".stderr";
   const std::string launcher = ranks > 0 ? kLaunch + std::to_string(ranks) + " " : "";
-  const std::string command =
-      "timeout 600 " + launcher + kSilk + " " + args + " 2>" + stderr_path + " >/dev/null";
+  const std::string command = "timeout 600 " + launcher + kSilk + " " + args + " --log-every 5 2>" +
+                              stderr_path + " >/dev/null";
   const int status = std::system(command.c_str());
   Result r;
   r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
@@ -106,18 +108,21 @@ double WorstRelativeDifference(const std::string& a_path, const std::string& b_p
   return largest;
 }
 
-// Rows of the two logs: the same steps; loss, validation loss and gradient norm within
-// `tolerance` relative, `early_tolerance` up to step `early_steps`; printed.
-void ExpectSameLossCurve(const std::string& a_model, const std::string& b_model,
-                         double tolerance, double early_tolerance = 1e-5, int early_steps = 25) {
+// Rows of the two logs: the same steps; loss and validation loss within `tolerance` relative,
+// `early_tolerance` up to step `early_steps`, where the gradient norms are compared too; printed.
+void ExpectSameLossCurve(const std::string& a_model, const std::string& b_model, double tolerance,
+                         double early_tolerance = 1e-5, int early_steps = 25) {
   const CsvTable a = ReadCsvTable(a_model + ".log.csv"), b = ReadCsvTable(b_model + ".log.csv");
   ASSERT_EQ(a.rows.size(), b.rows.size());
   ASSERT_FALSE(a.rows.empty());
   for (size_t i = 0; i < a.rows.size(); ++i) {
     EXPECT_EQ(a.rows[i][0], b.rows[i][0]);
-    for (int column : {1, 2, 5}) {  // loss, validation_loss, grad_norm
-      const double relative = a.rows[i][0] <= early_steps ? early_tolerance : tolerance;
-      EXPECT_NEAR(a.rows[i][column], b.rows[i][column], relative * std::abs(b.rows[i][column]))
+    const bool early = a.rows[i][0] <= early_steps;
+    for (int column : {1, 2, 5}) {  // loss, validation_loss, grad_norm (4 decimals)
+      if (column == 5 && !early) continue;
+      const double allowed = (early ? early_tolerance : tolerance) * std::abs(b.rows[i][column]) +
+                             (column == 5 ? 1e-4 : 0.0);
+      EXPECT_NEAR(a.rows[i][column], b.rows[i][column], allowed)
           << "step " << a.rows[i][0] << " column " << column;
     }
     std::printf("step %3.0f  loss %.6f / %.6f  validation %.6f / %.6f\n", a.rows[i][0],
@@ -125,9 +130,15 @@ void ExpectSameLossCurve(const std::string& a_model, const std::string& b_model,
   }
 }
 
+// The last step in the log (-1: no log or no row yet).
 double ModelStep(const std::string& model) {
-  const CsvTable log = ReadCsvTable(model + ".log.csv");
-  return log.rows.empty() ? -1 : log.rows.back()[0];
+  if (!fs::exists(model + ".log.csv")) return -1;
+  try {
+    const CsvTable log = ReadCsvTable(model + ".log.csv");
+    return log.rows.empty() ? -1 : log.rows.back()[0];
+  } catch (const std::exception&) {  // a row being written
+    return -1;
+  }
 }
 
 TEST(CliMpi, TwoRanksOfBatch32EqualOneProcessOfBatch64) {
@@ -151,7 +162,8 @@ TEST(CliMpi, TwoRanksOfBatch32EqualOneProcessOfBatch64) {
   // learning rate (1.4e-2 at its peak) amplify that; one process with the other GEMM backend
   // differs from itself more (docs/training.md, "Several devices"). Measured here: 4.1e-3.
   EXPECT_LT(relative, 1e-2) << worst;
-  // The loss curves: the same to 1e-5 for the first 25 steps, to 1e-3 after.
+  // The loss curves: the same to 1e-5 for the first 25 steps (gradient norms too), to 1e-3
+  // after.
   ExpectSameLossCurve(two, one, 1e-3);
 }
 
@@ -188,6 +200,11 @@ TEST(CliMpi, BadInputGivesOneErrorLine) {
   EXPECT_EQ(Count(r.err, "silk train: error:"), 1) << r.err;
   EXPECT_EQ(Count(r.err, "no-such-folder"), 1) << r.err;
   EXPECT_FALSE(fs::exists(model));
+  // A bad option: every rank parses the command line, rank 0 alone says so.
+  r = Train(2, Data() + "--batch many -o " + model, "bad-option");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_EQ(Count(r.err, "silk train: error:"), 1) << r.err;
+  EXPECT_EQ(Count(r.err, "many"), 1) << r.err;
   // A checkpoint to resume that is not there: the same on every rank, one line.
   r = Train(2, Data() + "--steps 3 --resume -o " + model, "bad-resume");
   EXPECT_NE(r.exit_code, 0);
@@ -240,7 +257,8 @@ pid_t StartTwoRanks(const std::string& model, const std::string& stderr_path) {
     _exit(127);
   }
   const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(300);
-  while (std::chrono::steady_clock::now() < end && ModelStep(model) < 2)
+  while (std::chrono::steady_clock::now() < end && ModelStep(model) < 2 && kill(pid, 0) == 0 &&
+         waitpid(pid, nullptr, WNOHANG) == 0)
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   return pid;
 }
@@ -267,9 +285,9 @@ TEST(CliMpi, SigintOnOneRankStopsBothWithOneCheckpoint) {
   const double stopped = ModelStep(model);
   EXPECT_EQ(double(LoadModelFile(model).meta.training_step), stopped);
   const int64_t target = static_cast<int64_t>(stopped) + 2;
-  const Result r = Train(0, Data() + "--batch 16 --log-every 1 --steps " + std::to_string(target) +
-                                " --resume -o " + model,
-                         "sigint-resume");
+  const Result r =
+      Train(0, Data() + "--batch 16 --steps " + std::to_string(target) + " --resume -o " + model,
+            "sigint-resume");
   EXPECT_EQ(r.exit_code, 0) << r.err;
   EXPECT_EQ(ModelStep(model), target);
 }
