@@ -91,6 +91,9 @@ void ProcessGroup::Broadcast(double* data, size_t count) const {
 void ProcessGroup::Broadcast(float* data, size_t count) const {
   if (distributed()) MPI_Bcast(data, int(count), MPI_FLOAT, 0, MPI_COMM_WORLD);
 }
+void ProcessGroup::Barrier() const {
+  if (distributed()) MPI_Barrier(MPI_COMM_WORLD);
+}
 void ProcessGroup::MinMax(uint64_t value, uint64_t* min, uint64_t* max) const {
   *min = *max = value;
   if (!distributed()) return;
@@ -122,6 +125,7 @@ void ProcessGroup::Sum(float*, size_t) const {}
 void ProcessGroup::Sum(double*, size_t) const {}
 void ProcessGroup::Broadcast(double*, size_t) const {}
 void ProcessGroup::Broadcast(float*, size_t) const {}
+void ProcessGroup::Barrier() const {}
 void ProcessGroup::MinMax(uint64_t value, uint64_t* min, uint64_t* max) const {
   *min = *max = value;
 }

@@ -39,6 +39,8 @@ class ProcessGroup {
   // Rank 0's values on every rank (MPI_Bcast).
   void Broadcast(double* data, size_t count) const;
   void Broadcast(float* data, size_t count) const;
+  // Returns when every rank has called it (MPI_Barrier).
+  void Barrier() const;
   // The smallest and largest of `value` over the ranks.
   void MinMax(uint64_t value, uint64_t* min, uint64_t* max) const;
 

@@ -427,7 +427,7 @@ TrainResult TrainRank(const TrainOptions& o, const ProcessGroup& group, bool* se
   // ---- Several ranks: gradients summed on the host, weights checked at checkpoints ----
   std::vector<float> exchange;  // every gradient, then the stop flag
   if (group.distributed()) exchange.resize(model.parameter_count() + 1);
-  double allreduce_seconds = 0, copy_seconds = 0;
+  double allreduce_seconds = 0, wait_seconds = 0, copy_seconds = 0;
   // Sums this step's gradients over the ranks (and the ranks' stop flags: one stopping rank
   // stops all at the same step); returns whether some rank was asked to stop.
   auto sum_gradients = [&](bool stop) {
@@ -437,13 +437,16 @@ TrainResult TrainRank(const TrainOptions& o, const ProcessGroup& group, bool* se
     const auto copied_out = Clock::now();
     rt.queue().Read(grads.buffer, 0, bytes, exchange.data());
     exchange.back() = stop ? 1.0f : 0.0f;
+    const auto waiting = Clock::now();
+    group.Barrier();  // for the figures only: the wait for the slower rank, not the exchange
     const auto summing = Clock::now();
     group.Sum(exchange.data(), exchange.size());
     const auto summed = Clock::now();
     rt.queue().Write(grads.buffer, 0, bytes, exchange.data());
     allreduce_seconds += std::chrono::duration<double>(summed - summing).count();
+    wait_seconds += std::chrono::duration<double>(summing - waiting).count();
     copy_seconds +=
-        std::chrono::duration<double>(summing - copied_out).count() + SecondsSince(summed);
+        std::chrono::duration<double>(waiting - copied_out).count() + SecondsSince(summed);
     return exchange.back() > 0;
   };
   // Every rank adds the same sums in the same order, so the weights stay identical; each
@@ -551,10 +554,12 @@ TrainResult TrainRank(const TrainOptions& o, const ProcessGroup& group, bool* se
       std::to_string((arena.reserved_bytes() + model.parameter_count() * 8 * 2) >> 20) + " MiB");
   if (group.distributed() && step > first_step) {
     const double per_step = 1000.0 / double(step - first_step);
-    char text[160];
+    char text[200];
     std::snprintf(text, sizeof text,
-                  "%d ranks: all-reduce %.2f ms/step, gradient copies device<->host %.2f ms/step",
-                  group.size(), allreduce_seconds * per_step, copy_seconds * per_step);
+                  "%d ranks: all-reduce %.2f ms/step, waiting for the slower rank %.2f ms/step, "
+                  "gradient copies device<->host %.2f ms/step",
+                  group.size(), allreduce_seconds * per_step, wait_seconds * per_step,
+                  copy_seconds * per_step);
     say(text);
   }
   return result;

@@ -153,6 +153,7 @@ TEST(CliMpi, TwoRanksOfBatch32EqualOneProcessOfBatch64) {
   EXPECT_EQ(Count(r.err, "silk train: done: 50 steps"), 1) << r.err;
   EXPECT_EQ(Count(r.err, "2 ranks of batch 32 (64 windows a step)"), 1) << r.err;
   EXPECT_EQ(Count(r.err, "2 ranks: all-reduce "), 1) << r.err;
+  EXPECT_EQ(Count(r.err, "waiting for the slower rank"), 1) << r.err;
   EXPECT_EQ(Count(r.err, "differ"), 0) << r.err;
   std::string worst;
   const double relative = WorstRelativeDifference(two, one, &worst);
