@@ -57,6 +57,35 @@ TEST(ClRuntime, ListsAndSelectsDevices) {
       << message;
 }
 
+// mpirun -np N silk train: which device each local rank drives (lib/device.h).
+TEST(ClRuntime, SelectsADevicePerLocalRank) {
+  const std::vector<cl::DeviceInfo> devices = cl::ListDevices();
+  ASSERT_FALSE(devices.empty());
+  const cl::DeviceInfo& first = devices.front();
+  const std::string name = first.device_name.substr(0, 4);
+  // Rank 0 gets what one process gets; one device that matches is shared by every rank.
+  EXPECT_EQ(cl::SelectDeviceForRank("", 0).device, cl::SelectDevice("").device);
+  auto lower = [](std::string text) {
+    for (char& c : text) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    return text;
+  };
+  std::vector<cl::DeviceInfo> matches;  // case-insensitive, as SelectDevice
+  for (const cl::DeviceInfo& d : devices)
+    if (lower(d.device_name).find(lower(name)) != std::string::npos ||
+        lower(d.platform_name).find(lower(name)) != std::string::npos)
+      matches.push_back(d);
+  for (int rank = 0; rank < 5; ++rank)
+    EXPECT_EQ(cl::SelectDeviceForRank(name, rank).device, matches[rank % matches.size()].device)
+        << rank;
+  // A list: local rank i takes entry i mod the entries.
+  const std::string list = name + ",no-such-device-xyz";
+  EXPECT_EQ(cl::SelectDeviceForRank(list, 0).device, first.device);
+  EXPECT_EQ(cl::SelectDeviceForRank(list, 2).device, first.device);
+  const std::string message = MessageOf([&] { cl::SelectDeviceForRank(list, 3); });
+  EXPECT_NE(message.find("no OpenCL device matches 'no-such-device-xyz'"), std::string::npos)
+      << message;
+}
+
 TEST(ClRuntime, BuildFailureNamesFileAndLog) {
   const std::string message = MessageOf([] {
     cl::Program(Rt().context(), "__kernel void broken(__global float* x) { x[0] = y; }", "",
