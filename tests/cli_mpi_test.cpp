@@ -270,44 +270,55 @@ int WaitExitCode(pid_t pid) {
   return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
 }
 
+struct Stopped {
+  std::string model, err;
+  int exit_code = -1;
+  double seconds = 0;  // from the signal to mpirun's end
+};
+
+// Starts mpirun -np 2 in the background, sends `signal` to rank 1 alone once the log has two
+// rows, and waits for mpirun.
+Stopped SignalRankOne(const std::string& name, int signal) {
+  Stopped s;
+  s.model = FreshModel(name);
+  const std::string stderr_path = kTmp + name + ".stderr";
+  const pid_t mpirun = StartTwoRanks(s.model, stderr_path);
+  const std::vector<pid_t> ranks = Ranks(mpirun, 2);
+  if (ModelStep(s.model) < 2 || ranks[1] <= 0) {
+    ADD_FAILURE() << "no second log row or no rank 1: " << ReadWholeFile(stderr_path);
+    kill(mpirun, SIGKILL);
+  } else {
+    kill(ranks[1], signal);
+  }
+  const auto start = std::chrono::steady_clock::now();
+  s.exit_code = WaitExitCode(mpirun);
+  s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  s.err = ReadWholeFile(stderr_path);
+  return s;
+}
+
 TEST(CliMpi, SigintOnOneRankStopsBothWithOneCheckpoint) {
   SKIP_WITHOUT_MPI();
-  const std::string model = FreshModel("sigint"), stderr_path = kTmp + "sigint.stderr";
-  const pid_t mpirun = StartTwoRanks(model, stderr_path);
-  ASSERT_GE(ModelStep(model), 2) << ReadWholeFile(stderr_path);
-  const std::vector<pid_t> ranks = Ranks(mpirun, 2);
-  ASSERT_GT(ranks[1], 0);
-  kill(ranks[1], SIGINT);  // rank 1 only: rank 0 stops at the same step
-  const int code = WaitExitCode(mpirun);
-  const std::string err = ReadWholeFile(stderr_path);
-  EXPECT_NE(code, 0) << err;
-  EXPECT_EQ(Count(err, "interrupted: checkpoint written at step"), 1) << err;
+  const Stopped s = SignalRankOne("sigint", SIGINT);  // rank 0 stops at the same step
+  EXPECT_NE(s.exit_code, 0) << s.err;
+  EXPECT_EQ(Count(s.err, "interrupted: checkpoint written at step"), 1) << s.err;
   // The checkpoint is of the step the log ends at, and it resumes with one rank.
-  const double stopped = ModelStep(model);
-  EXPECT_EQ(double(LoadModelFile(model).meta.training_step), stopped);
+  const double stopped = ModelStep(s.model);
+  EXPECT_EQ(double(LoadModelFile(s.model).meta.training_step), stopped);
   const int64_t target = static_cast<int64_t>(stopped) + 2;
   const Result r =
-      Train(0, Data() + "--batch 16 --steps " + std::to_string(target) + " --resume -o " + model,
+      Train(0, Data() + "--batch 16 --steps " + std::to_string(target) + " --resume -o " + s.model,
             "sigint-resume");
   EXPECT_EQ(r.exit_code, 0) << r.err;
-  EXPECT_EQ(ModelStep(model), target);
+  EXPECT_EQ(ModelStep(s.model), target);
 }
 
 TEST(CliMpi, RankThatDiesEndsTheJob) {
   SKIP_WITHOUT_MPI();
-  const std::string model = FreshModel("dies"), stderr_path = kTmp + "dies.stderr";
-  const pid_t mpirun = StartTwoRanks(model, stderr_path);
-  ASSERT_GE(ModelStep(model), 2) << ReadWholeFile(stderr_path);
-  const std::vector<pid_t> ranks = Ranks(mpirun, 2);
-  ASSERT_GT(ranks[1], 0);
-  kill(ranks[1], SIGKILL);
-  const auto start = std::chrono::steady_clock::now();
-  const int code = WaitExitCode(mpirun);
-  const double seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  const std::string err = ReadWholeFile(stderr_path);
-  EXPECT_NE(code, 0) << err;
-  EXPECT_LT(seconds, 60) << err;
+  const Stopped s = SignalRankOne("dies", SIGKILL);
+  const std::string& err = s.err;
+  EXPECT_NE(s.exit_code, 0) << err;
+  EXPECT_LT(s.seconds, 60) << err;
   EXPECT_NE(err.find("rank 1"), std::string::npos) << err;  // mpirun names the rank
   EXPECT_NE(err.find("signal 9"), std::string::npos) << err;
 }
