@@ -29,8 +29,8 @@ std::atomic<bool> g_stop_requested{false};
 extern "C" void RequestStop(int) { g_stop_requested = true; }
 
 // Restores the previous SIGINT/SIGTERM/SIGUSR1 handlers when training ends. SIGUSR1 is there
-// for mpirun, which forwards it to every rank (and SIGINT/SIGTERM as a SIGTERM followed by a
-// SIGKILL after odls_base_sigkill_timeout, 1 s by default).
+// for launchers that forward it (Open MPI's mpirun turns SIGINT/SIGTERM into a SIGTERM to the
+// ranks followed by a SIGKILL after odls_base_sigkill_timeout, 1 s by default).
 class StopSignals {
  public:
   StopSignals() {
