@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <optional>
 #include <sstream>
 #include <string_view>
 
@@ -166,10 +167,12 @@ TrainResult TrainRank(const TrainOptions& o, const ProcessGroup& group, bool* se
     if (value < 1)
       throw Error(std::string(name) + " must be at least 1, not " + std::to_string(value));
   if (o.validation_windows < 0) throw Error("--validation-windows must not be negative");
-  // One run per output at a time (issue 15, D6): held until Train returns.
-  const OutputLock lock(o.out);
+  // One run per output at a time (issue 15, D6): held until Train returns, by rank 0, the one
+  // process of a job that writes the output (the other ranks would find it taken).
+  std::optional<OutputLock> lock;
+  if (lead) lock.emplace(o.out);
   // Temporaries a kill -9 left next to the model and in the cache (D5).
-  {
+  if (lead) {
     const fs::path parent = fs::path(o.out).parent_path();
     SweepStaleTemporaries(parent.empty() ? "." : parent.string());
     SweepStaleTemporaries(CachePathOf(o.out));
