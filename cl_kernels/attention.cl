@@ -102,6 +102,69 @@ __kernel void relative_softmax_backward(__global float* d_probs, const int d_pro
   }
 }
 
+// The two softmax kernels above with one work-group per query row (for GPUs; lib/row_layout.h):
+// item l of the group's L items handles keys j = l, l + L, ... (coalesced), and the row's max
+// and sums meet in group_max / group_sum (group_reduce.cl, prepended; deterministic for a given
+// L). `scratch`: L floats at least.
+__kernel void relative_softmax_forward_group(__global float* scores, const int scores_offset,
+                                             __global const float* relative,
+                                             const int relative_offset, const int rows,
+                                             const int length, const float scale,
+                                             __local float* scratch) {
+  const int r = get_group_id(0);  // launched with exactly `rows` groups
+  const int lid = get_local_id(0), step = get_local_size(0);
+  const int i = r % length;
+  const int width = 2 * length - 1;
+  __global float* s = scores + scores_offset + (size_t)r * length;
+  __global const float* q_r = relative + relative_offset + (size_t)r * width + (length - 1 - i);
+  float row_max = -INFINITY;
+  for (int j = lid; j < length; j += step) {
+    const float z = (s[j] + q_r[j]) * scale;
+    s[j] = z;
+    row_max = fmax(row_max, z);
+  }
+  row_max = group_max(row_max, scratch);
+  float sum = 0.0f;
+  for (int j = lid; j < length; j += step) {
+    const float e = exp(s[j] - row_max);
+    s[j] = e;
+    sum += e;
+  }
+  const float inv = 1.0f / group_sum(sum, scratch);
+  for (int j = lid; j < length; j += step) s[j] *= inv;
+}
+
+// Key j of the row is column c = j - shift of d_relative: the item that handles column c is the
+// only one to read and write d_probs[j], after the group's dot product (whose barriers order
+// every item's reads of d_probs before any write).
+__kernel void relative_softmax_backward_group(__global float* d_probs, const int d_probs_offset,
+                                              __global const float* probs,
+                                              const int probs_offset, __global float* d_relative,
+                                              const int d_relative_offset, const int rows,
+                                              const int length, const float scale,
+                                              __local float* scratch) {
+  const int r = get_group_id(0);
+  const int lid = get_local_id(0), step = get_local_size(0);
+  const int i = r % length;
+  const int width = 2 * length - 1;
+  __global float* g = d_probs + d_probs_offset + (size_t)r * length;
+  __global const float* p = probs + probs_offset + (size_t)r * length;
+  float dot = 0.0f;
+  for (int j = lid; j < length; j += step) dot += p[j] * g[j];
+  dot = group_sum(dot, scratch);
+  __global float* d_rel = d_relative + d_relative_offset + (size_t)r * width;
+  const int shift = i - (length - 1);  // j = c + shift
+  for (int c = lid; c < width; c += step) {
+    const int j = c + shift;
+    float v = 0.0f;
+    if (j >= 0 && j < length) {
+      v = scale * p[j] * (g[j] - dot);
+      g[j] = v;
+    }
+    d_rel[c] = v;
+  }
+}
+
 // Relative-position MLP, first layer and PReLU: for row c (p = c - (T-1)) and unit u,
 //   pre[c,u] = w1[u] * p + b1[u],  hidden[c,u] = pre > 0 ? pre : slope * pre.
 __kernel void relpos_hidden_forward(__global const float* w1, const int w1_offset,

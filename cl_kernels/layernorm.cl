@@ -1,12 +1,19 @@
 // LayerNorm over the last dimension: y = (x - mean) * rstd * gain + bias, rstd = 1/sqrt(var + EPS)
 // with the biased variance (as torch.nn.LayerNorm).
 //
-// Layout: one work-item per row with plain loops and no barriers (on PoCL's CPU device every
-// barrier splits a work-group into separate loops, which made per-row work-groups ~100x slower).
-// Loops read 8 consecutive floats at a time (vload8 needs only float alignment) into 8 partial
-// sums that are combined in a fixed order, so results are deterministic for any local size.
-// The gain/bias gradient is a two-pass column reduction: partial sums over blocks of rows into a
-// scratch buffer, then one work-item per column adds the blocks in order.
+// Two layouts (lib/row_layout.h), the same arguments:
+// - *_forward, *_backward_input: one work-item per row with plain loops and no barriers (on
+//   PoCL's CPU device every barrier splits a work-group into separate loops, which made per-row
+//   work-groups ~100x slower). Loops read 8 consecutive floats at a time (vload8 needs only
+//   float alignment) into 8 partial sums that are combined in a fixed order, so results are
+//   deterministic for any local size.
+// - *_group: one work-group per row (for GPUs). Item l of the group's L items reads columns
+//   l, l + L, ... (neighbouring items read neighbouring floats: coalesced), and the partial sums
+//   meet in group_sum (group_reduce.cl, prepended): deterministic for a given L. The group
+//   takes a __local scratch of 2 L floats (the last argument).
+// The gain/bias gradient is a two-pass column reduction in both layouts: partial sums over blocks
+// of rows into a scratch buffer, then one work-item per column adds the blocks in order (the
+// GPU's first pass takes one column per item, the CPU's eight).
 
 #ifndef EPS
 #define EPS 1e-5f
@@ -140,6 +147,20 @@ __kernel void layernorm_backward_input(__global const float* x, int x_off,
   }
 }
 
+// (sum dy * xhat, sum dy) of column c over rows r0 .. r1 - 1, in order (the pointers at their
+// tensors' offsets).
+float2 column_block_sums(__global const float* x, __global const float* mean,
+                         __global const float* rstd, __global const float* dy, const int cols,
+                         const int c, const int r0, const int r1) {
+  float sg = 0.0f, sb = 0.0f;
+  for (int r = r0; r < r1; ++r) {
+    const size_t at = (size_t)r * cols + c;
+    sg += dy[at] * ((x[at] - mean[r]) * rstd[r]);
+    sb += dy[at];
+  }
+  return (float2)(sg, sb);
+}
+
 // First pass of dgain = sum_r dy * xhat, dbias = sum_r dy. Item (v, blk) sums columns
 // 8v .. 8v+7 over rows blk*rows_per_block .. (blk+1)*rows_per_block - 1 in order and writes
 // partial[blk * cols + c] (gain) and partial[(blocks + blk) * cols + c] (bias). Dimension 0 =
@@ -169,15 +190,10 @@ __kernel void layernorm_backward_params_partial(__global const float* x, int x_o
     vstore8(sb, 0, out_bias);
   } else {
     for (int c = c0; c < cols; ++c) {
-      float sg = 0.0f, sb = 0.0f;
-      for (int r = r0; r < r1; ++r) {
-        const size_t at = (size_t)r * cols + c;
-        const float d = dy[dy_off + at];
-        sg += d * ((x[x_off + at] - mean_in[mean_off + r]) * rstd_in[rstd_off + r]);
-        sb += d;
-      }
-      out_gain[c - c0] = sg;
-      out_bias[c - c0] = sb;
+      const float2 s = column_block_sums(x + x_off, mean_in + mean_off, rstd_in + rstd_off,
+                                         dy + dy_off, cols, c, r0, r1);
+      out_gain[c - c0] = s.x;
+      out_bias[c - c0] = s.y;
     }
   }
 }
@@ -197,4 +213,116 @@ __kernel void layernorm_backward_params_final(__global const float* partial, __g
   }
   dgain[dgain_off + c] = accumulate ? dgain[dgain_off + c] + sg : sg;
   dbias[dbias_off + c] = accumulate ? dbias[dbias_off + c] + sb : sb;
+}
+
+// ---------------------------------------------------------------------------------------------
+// One work-group per row (GPUs). Row r = get_group_id(0); items stride over its columns.
+
+// As normalize_row, for the group's items: the variance pass, the output and the saved
+// statistics (item 0 writes them).
+void normalize_row_group(__global const float* row, const float sum, const int cols,
+                         __global const float* g, __global const float* b, __global float* out,
+                         __global float* mean_out, __global float* rstd_out,
+                         __local float* scratch) {
+  const int lid = get_local_id(0), step = get_local_size(0);
+  const float mean = sum / cols;
+  float q = 0.0f;
+  for (int c = lid; c < cols; c += step) {
+    const float d = row[c] - mean;
+    q += d * d;
+  }
+  const float rstd = 1.0f / sqrt(group_sum(q, scratch) / cols + EPS);
+  for (int c = lid; c < cols; c += step) out[c] = (row[c] - mean) * rstd * g[c] + b[c];
+  if (lid == 0) {
+    *mean_out = mean;
+    *rstd_out = rstd;
+  }
+}
+
+__kernel void layernorm_forward_group(__global const float* x, int x_off,
+                                      __global const float* gain, int gain_off,
+                                      __global const float* bias, int bias_off, __global float* y,
+                                      int y_off, __global float* mean_out, int mean_off,
+                                      __global float* rstd_out, int rstd_off, int rows, int cols,
+                                      __local float* scratch) {
+  const int r = get_group_id(0);  // launched with exactly `rows` groups
+  const int lid = get_local_id(0), step = get_local_size(0);
+  __global const float* row = x + x_off + (size_t)r * cols;
+  float s = 0.0f;
+  for (int c = lid; c < cols; c += step) s += row[c];
+  normalize_row_group(row, group_sum(s, scratch), cols, gain + gain_off, bias + bias_off,
+                      y + y_off + (size_t)r * cols, mean_out + mean_off + r,
+                      rstd_out + rstd_off + r, scratch);
+}
+
+// bias_residual_layernorm_forward with one group per row. Each item writes h at its own columns
+// and reads back only those, so no barrier is needed between the passes; the sums are those
+// layernorm_forward_group forms on the written h (bitwise the same statistics).
+__kernel void bias_residual_layernorm_forward_group(
+    __global float* h, int h_off, __global const float* lin_bias, int lin_bias_off,
+    __global const float* residual, int residual_off, int has_residual, __global const float* gain,
+    int gain_off, __global const float* bias, int bias_off, __global float* y, int y_off,
+    __global float* mean_out, int mean_off, __global float* rstd_out, int rstd_off, int rows,
+    int cols, __local float* scratch) {
+  const int r = get_group_id(0);
+  const int lid = get_local_id(0), step = get_local_size(0);
+  __global float* row = h + h_off + (size_t)r * cols;
+  __global const float* lb = lin_bias + lin_bias_off;
+  __global const float* res = residual + residual_off + (size_t)r * cols;
+  float s = 0.0f;
+  for (int c = lid; c < cols; c += step) {
+    float v = row[c] + lb[c];
+    if (has_residual) v += res[c];
+    row[c] = v;
+    s += v;
+  }
+  normalize_row_group(row, group_sum(s, scratch), cols, gain + gain_off, bias + bias_off,
+                      y + y_off + (size_t)r * cols, mean_out + mean_off + r,
+                      rstd_out + rstd_off + r, scratch);
+}
+
+__kernel void layernorm_backward_input_group(
+    __global const float* x, int x_off, __global const float* gain, int gain_off,
+    __global const float* mean_in, int mean_off, __global const float* rstd_in, int rstd_off,
+    __global const float* dy, int dy_off, __global float* dx, int dx_off, int rows, int cols,
+    int accumulate, __local float* scratch) {
+  const int r = get_group_id(0);
+  const int lid = get_local_id(0), step = get_local_size(0);
+  const float mean = mean_in[mean_off + r];
+  const float rstd = rstd_in[rstd_off + r];
+  __global const float* xr = x + x_off + (size_t)r * cols;
+  __global const float* dyr = dy + dy_off + (size_t)r * cols;
+  __global const float* ga = gain + gain_off;
+  __global float* dxr = dx + dx_off + (size_t)r * cols;
+  float2 sums = 0.0f;  // (sum g, sum g * xhat)
+  for (int c = lid; c < cols; c += step) {
+    const float g = dyr[c] * ga[c];
+    sums += (float2)(g, g * ((xr[c] - mean) * rstd));
+  }
+  sums = group_sum2(sums, (__local float2*)scratch);
+  const float mean_g = sums.x / cols;
+  const float mean_gx = sums.y / cols;
+  for (int c = lid; c < cols; c += step) {
+    const float g = dyr[c] * ga[c];
+    const float xhat = (xr[c] - mean) * rstd;
+    float v = rstd * (g - mean_g - xhat * mean_gx);
+    if (accumulate) v += dxr[c];
+    dxr[c] = v;
+  }
+}
+
+// layernorm_backward_params_partial with one column per item (dimension 0 = column, so
+// neighbouring items read neighbouring floats of each row); same partial layout.
+__kernel void layernorm_backward_params_partial_group(
+    __global const float* x, int x_off, __global const float* mean_in, int mean_off,
+    __global const float* rstd_in, int rstd_off, __global const float* dy, int dy_off,
+    __global float* partial, int rows, int cols, int rows_per_block, int blocks) {
+  const int c = get_global_id(0);
+  const int blk = get_global_id(1);
+  if (c >= cols || blk >= blocks) return;
+  const int r0 = blk * rows_per_block;
+  const float2 s = column_block_sums(x + x_off, mean_in + mean_off, rstd_in + rstd_off,
+                                     dy + dy_off, cols, c, r0, min(rows, r0 + rows_per_block));
+  partial[(size_t)blk * cols + c] = s.x;
+  partial[(size_t)(blocks + blk) * cols + c] = s.y;
 }

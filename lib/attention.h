@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "lib/device.h"
+#include "lib/row_layout.h"
 #include "lib/tensor.h"
 
 namespace silk {
@@ -82,6 +83,9 @@ class RelativeAttention {
   // The softmax probabilities of the last Forward, (batch*heads*T, T); row (b*H + h)*T + i.
   const Tensor& probabilities() const { return probs_; }
 
+  // The softmax kernels' layout (lib/row_layout.h); kAuto (the default) follows the device.
+  void set_row_layout(RowLayout layout) { row_layout_ = layout; }
+
  private:
   const cl::Runtime* rt_;
   int num_heads_;
@@ -89,6 +93,7 @@ class RelativeAttention {
   Tensor heads_;  // (3, batch*heads, T, d_head): q, k, v split by head
   Tensor probs_;  // (batch*heads*T, T)
   Tensor table_;  // the table the last Forward used
+  RowLayout row_layout_ = RowLayout::kAuto;
 };
 
 }  // namespace silk

@@ -8,8 +8,12 @@ namespace silk {
 
 namespace {
 
-// Rows per block of the first pass of the gain/bias gradient (a column reduction).
+constexpr const char* kFile = "layernorm.cl";
+
+// Rows per block of the first pass of the gain/bias gradient (a column reduction): fewer on a
+// GPU, whose items take one column each and want more of them in flight.
 constexpr int kRowsPerBlock = 64;
+constexpr int kRowsPerBlockGpu = 16;
 
 void CheckShapes(const Tensor& x, const Tensor& gain, const Tensor& mean, const Tensor& rstd,
                  const Tensor& like, const char* op) {
@@ -28,20 +32,21 @@ void CheckShapes(const Tensor& x, const Tensor& gain, const Tensor& mean, const 
 }  // namespace
 
 void LayerNormForward(const cl::Runtime& rt, const Tensor& x, const Tensor& gain,
-                      const Tensor& bias, const Tensor& y, const Tensor& mean, const Tensor& rstd) {
+                      const Tensor& bias, const Tensor& y, const Tensor& mean, const Tensor& rstd,
+                      RowLayout layout) {
   CheckShapes(x, gain, mean, rstd, y, "LayerNormForward");
   RequireSameSize(gain, bias, "LayerNormForward (gain vs bias)");
-  cl::Kernel k = rt.GetKernel("layernorm.cl", "layernorm_forward");
   const int rows = static_cast<int>(x.rows()), cols = static_cast<int>(x.cols());
-  k.SetArgs(x.buffer, x.offset_arg(), gain.buffer, gain.offset_arg(), bias.buffer,
-            bias.offset_arg(), y.buffer, y.offset_arg(), mean.buffer, mean.offset_arg(),
-            rstd.buffer, rstd.offset_arg(), rows, cols);
-  rt.Launch1D(k, rows);
+  LaunchRowKernel(rt, layout, kFile, "layernorm_forward", rows, cols, x.buffer, x.offset_arg(),
+                  gain.buffer, gain.offset_arg(), bias.buffer, bias.offset_arg(), y.buffer,
+                  y.offset_arg(), mean.buffer, mean.offset_arg(), rstd.buffer, rstd.offset_arg(),
+                  rows, cols);
 }
 
 void BiasResidualLayerNormForward(const cl::Runtime& rt, const Tensor& h, const Tensor& lin_bias,
                                   const Tensor* residual, const Tensor& gain, const Tensor& bias,
-                                  const Tensor& y, const Tensor& mean, const Tensor& rstd) {
+                                  const Tensor& y, const Tensor& mean, const Tensor& rstd,
+                                  RowLayout layout) {
   const char* op = "BiasResidualLayerNormForward";
   CheckShapes(h, gain, mean, rstd, y, op);
   RequireSameSize(gain, bias, "BiasResidualLayerNormForward (gain vs bias)");
@@ -53,18 +58,18 @@ void BiasResidualLayerNormForward(const cl::Runtime& rt, const Tensor& h, const 
   }
   // Without a residual, h itself stands in for the unused argument.
   const Tensor& res = residual ? *residual : h;
-  cl::Kernel k = rt.GetKernel("layernorm.cl", "bias_residual_layernorm_forward");
   const int rows = static_cast<int>(h.rows()), cols = static_cast<int>(h.cols());
-  k.SetArgs(h.buffer, h.offset_arg(), lin_bias.buffer, lin_bias.offset_arg(), res.buffer,
-            res.offset_arg(), static_cast<int>(residual != nullptr), gain.buffer, gain.offset_arg(),
-            bias.buffer, bias.offset_arg(), y.buffer, y.offset_arg(), mean.buffer,
-            mean.offset_arg(), rstd.buffer, rstd.offset_arg(), rows, cols);
-  rt.Launch1D(k, rows);
+  LaunchRowKernel(rt, layout, kFile, "bias_residual_layernorm_forward", rows, cols, h.buffer,
+                  h.offset_arg(), lin_bias.buffer, lin_bias.offset_arg(), res.buffer,
+                  res.offset_arg(), static_cast<int>(residual != nullptr), gain.buffer,
+                  gain.offset_arg(), bias.buffer, bias.offset_arg(), y.buffer, y.offset_arg(),
+                  mean.buffer, mean.offset_arg(), rstd.buffer, rstd.offset_arg(), rows, cols);
 }
 
 void LayerNormBackward(const cl::Runtime& rt, const Tensor& x, const Tensor& gain,
                        const Tensor& mean, const Tensor& rstd, const Tensor& dy, const Tensor* dx,
-                       const Tensor& dgain, const Tensor& dbias, bool accumulate) {
+                       const Tensor& dgain, const Tensor& dbias, bool accumulate,
+                       RowLayout layout) {
   CheckShapes(x, gain, mean, rstd, dy, "LayerNormBackward");
   RequireContiguous(dgain, "LayerNormBackward", "dgain");
   RequireContiguous(dbias, "LayerNormBackward", "dbias");
@@ -74,21 +79,26 @@ void LayerNormBackward(const cl::Runtime& rt, const Tensor& x, const Tensor& gai
   if (dx) {
     RequireContiguous(*dx, "LayerNormBackward", "dx");
     RequireSameSize(*dx, x, "LayerNormBackward (dx vs x)");
-    cl::Kernel k = rt.GetKernel("layernorm.cl", "layernorm_backward_input");
-    k.SetArgs(x.buffer, x.offset_arg(), gain.buffer, gain.offset_arg(), mean.buffer,
-              mean.offset_arg(), rstd.buffer, rstd.offset_arg(), dy.buffer, dy.offset_arg(),
-              dx->buffer, dx->offset_arg(), rows, cols, static_cast<int>(accumulate));
-    rt.Launch1D(k, rows);
+    LaunchRowKernel(rt, layout, kFile, "layernorm_backward_input", rows, cols, x.buffer,
+                    x.offset_arg(), gain.buffer, gain.offset_arg(), mean.buffer, mean.offset_arg(),
+                    rstd.buffer, rstd.offset_arg(), dy.buffer, dy.offset_arg(), dx->buffer,
+                    dx->offset_arg(), rows, cols, static_cast<int>(accumulate));
   }
   // dgain, dbias: partial column sums per block of rows, then the blocks added in order.
-  const int blocks = (rows + kRowsPerBlock - 1) / kRowsPerBlock;
+  const bool group = ResolveRowLayout(rt, layout) == RowLayout::kGroupPerRow;
+  const int rows_per_block = group ? kRowsPerBlockGpu : kRowsPerBlock;
+  const int blocks = (rows + rows_per_block - 1) / rows_per_block;
   const cl::Buffer partial = rt.Scratch(2 * static_cast<size_t>(blocks) * cols * sizeof(float));
-  cl::Kernel k = rt.GetKernel("layernorm.cl", "layernorm_backward_params_partial");
+  cl::Kernel k = rt.GetKernel(
+      kFile,
+      group ? "layernorm_backward_params_partial_group" : "layernorm_backward_params_partial",
+      GroupReducePrelude());
   k.SetArgs(x.buffer, x.offset_arg(), mean.buffer, mean.offset_arg(), rstd.buffer,
-            rstd.offset_arg(), dy.buffer, dy.offset_arg(), partial, rows, cols, kRowsPerBlock,
+            rstd.offset_arg(), dy.buffer, dy.offset_arg(), partial, rows, cols, rows_per_block,
             blocks);
-  rt.Launch2D(k, (cols + 7) / 8, blocks);
-  cl::Kernel final_sum = rt.GetKernel("layernorm.cl", "layernorm_backward_params_final");
+  rt.Launch2D(k, group ? cols : (cols + 7) / 8, blocks);
+  cl::Kernel final_sum =
+      rt.GetKernel(kFile, "layernorm_backward_params_final", GroupReducePrelude());
   final_sum.SetArgs(partial, dgain.buffer, dgain.offset_arg(), dbias.buffer, dbias.offset_arg(),
                     cols, blocks, static_cast<int>(accumulate));
   rt.Launch1D(final_sum, cols);

@@ -226,12 +226,13 @@ struct Case {
 
 class AttentionShapes : public ::testing::TestWithParam<Case> {};
 
-TEST_P(AttentionShapes, ForwardBackwardMatchDoubleReferenceAndFiniteDifferences) {
-  const Case c = GetParam();
+// In both softmax layouts (lib/row_layout.h): the GPU's one group per row runs on PoCL too.
+void CheckAttention(const Case& c, RowLayout layout) {
   const ref::Shape s{c.batch, c.length, c.heads, c.d_head};
   const int T = c.length, d = s.d();
   const std::string label = "B" + std::to_string(c.batch) + " T" + std::to_string(T) + " H" +
-                            std::to_string(c.heads) + " dh" + std::to_string(c.d_head);
+                            std::to_string(c.heads) + " dh" + std::to_string(c.d_head) + " " +
+                            RowLayoutName(layout);
   const size_t rows = static_cast<size_t>(c.batch) * T;
   const Vec qkv = RandomDoubles(rows * 3 * d, 11 + T, -1.5f, 1.5f);
   const Vec table = RandomDoubles(static_cast<size_t>(2 * T - 1) * c.d_head, 23 + T);
@@ -244,6 +245,7 @@ TEST_P(AttentionShapes, ForwardBackwardMatchDoubleReferenceAndFiniteDifferences)
   const Tensor d_out_t = test::UploadTensor({static_cast<int64_t>(rows), d}, ToFloat(d_out));
   const Tensor d_table_t = test::UploadTensor({2 * T - 1, c.d_head}, ToFloat(d_table_before));
   RelativeAttention attention(Rt(), c.heads);
+  attention.set_row_layout(layout);
   const Tensor out_t = attention.Forward(arena, qkv_t, table_t, c.batch);
   ASSERT_EQ(out_t.rows(), static_cast<int64_t>(rows));
   ASSERT_EQ(out_t.cols(), d);
@@ -312,9 +314,17 @@ TEST_P(AttentionShapes, ForwardBackwardMatchDoubleReferenceAndFiniteDifferences)
   EXPECT_LE(e_dev_fd_t, 2e-5);
 }
 
+TEST_P(AttentionShapes, ForwardBackwardMatchDoubleReferenceAndFiniteDifferences) {
+  for (RowLayout layout : {RowLayout::kItemPerRow, RowLayout::kGroupPerRow}) {
+    SCOPED_TRACE(RowLayoutName(layout));
+    CheckAttention(GetParam(), layout);
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(Shapes, AttentionShapes,
                          ::testing::Values(Case{1, 1, 3, 13}, Case{3, 7, 3, 13}, Case{1, 41, 3, 13},
-                                           Case{3, 64, 2, 5}, Case{1, 64, 4, 16}),
+                                           Case{3, 64, 2, 5}, Case{1, 64, 4, 16},
+                                           Case{1, 300, 1, 4}),
                          [](const ::testing::TestParamInfo<Case>& info) {
                            const Case& c = info.param;
                            return "B" + std::to_string(c.batch) + "_T" + std::to_string(c.length) +
@@ -510,24 +520,28 @@ TEST(RelativeAttention, TwoRunsAreBitwiseEqual) {
   const int batch = 3, T = 41, heads = 3, d_head = 13, d = heads * d_head;
   const std::vector<float> qkv = test::RandomVector(batch * T * 3 * d, 9);
   const std::vector<float> d_out = test::RandomVector(batch * T * d, 10);
-  std::vector<float> results[2][3];
-  for (auto& result : results) {
-    RelativePositionTable table(Rt(), d_head);
-    table.Initialize(42);
-    Arena arena(Rt());
-    Tensor d_table;
-    const Tensor r = table.Forward(arena, T, &d_table);
-    RelativeAttention attention(Rt(), heads);
-    const Tensor out =
-        attention.Forward(arena, test::UploadTensor({batch * T, 3 * d}, qkv), r, batch);
-    const Tensor d_qkv =
-        attention.Backward(arena, test::UploadTensor({batch * T, d}, d_out), d_table);
-    table.Backward(arena, d_table);
-    result[0] = Download(Rt(), out);
-    result[1] = Download(Rt(), d_qkv);
-    result[2] = Download(Rt(), table.d_l2_weight);
+  for (RowLayout layout : {RowLayout::kItemPerRow, RowLayout::kGroupPerRow}) {
+    SCOPED_TRACE(RowLayoutName(layout));
+    std::vector<float> results[2][3];
+    for (auto& result : results) {
+      RelativePositionTable table(Rt(), d_head);
+      table.Initialize(42);
+      Arena arena(Rt());
+      Tensor d_table;
+      const Tensor r = table.Forward(arena, T, &d_table);
+      RelativeAttention attention(Rt(), heads);
+      attention.set_row_layout(layout);
+      const Tensor out =
+          attention.Forward(arena, test::UploadTensor({batch * T, 3 * d}, qkv), r, batch);
+      const Tensor d_qkv =
+          attention.Backward(arena, test::UploadTensor({batch * T, d}, d_out), d_table);
+      table.Backward(arena, d_table);
+      result[0] = Download(Rt(), out);
+      result[1] = Download(Rt(), d_qkv);
+      result[2] = Download(Rt(), table.d_l2_weight);
+    }
+    for (int k = 0; k < 3; ++k) EXPECT_TRUE(test::BitwiseEqual(results[0][k], results[1][k])) << k;
   }
-  for (int k = 0; k < 3; ++k) EXPECT_TRUE(test::BitwiseEqual(results[0][k], results[1][k])) << k;
 }
 
 TEST(RelativeAttention, RejectsMismatchedShapes) {

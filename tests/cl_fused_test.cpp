@@ -165,8 +165,8 @@ class BiasResidualLayerNormTest : public ::testing::TestWithParam<StreamCase> {}
 // down the stream. With L = sum(y * r1) + sum(h * r2), the model's backward is
 //   dh = r2 + LayerNormBackward(h, dy = r1)   (LayerNormBackward with accumulate into dh)
 //   d res = dh;  dx, dW, d lin_b = LinearBackward(x, W, dh).
-TEST_P(BiasResidualLayerNormTest, ForwardBackwardMatchReferenceAndFiniteDifferences) {
-  const StreamCase c = GetParam();
+// In both layouts (lib/row_layout.h): the GPU's one group per row is checked on PoCL too.
+void CheckBiasResidualLayerNorm(const StreamCase& c, RowLayout layout) {
   const LinearShape& s = c.linear;
   const int64_t rows = s.rows, d = s.out;
   std::vector<float> hx, hw, hlb, hres, hg, hb, hr1, hr2;
@@ -185,8 +185,9 @@ TEST_P(BiasResidualLayerNormTest, ForwardBackwardMatchReferenceAndFiniteDifferen
   const Vec xd = ToDouble(hx), wd = ToDouble(hw), lbd = ToDouble(hlb), gd = ToDouble(hg),
             bd = ToDouble(hb), rd1 = ToDouble(hr1), rd2 = ToDouble(hr2);
   const Vec resd = c.has_residual ? ToDouble(hres) : Vec(rows * d, 0.0);
-  const std::string name =
-      s.Name("bias+residual+layernorm") + (c.has_residual ? "" : " (no residual)");
+  const std::string name = s.Name("bias+residual+layernorm") +
+                           (c.has_residual ? "" : " (no residual)") + " (" + RowLayoutName(layout) +
+                           " per row)";
 
   auto stream_ref = [&](const Vec& xv, const Vec& wv, const Vec& lbv, const Vec& resv) {
     Vec hv = Affine(xv, wv, lbv, s);
@@ -198,7 +199,7 @@ TEST_P(BiasResidualLayerNormTest, ForwardBackwardMatchReferenceAndFiniteDifferen
   auto run_forward = [&] {
     LinearNoBiasForward(Rt(), x, w, h);
     BiasResidualLayerNormForward(Rt(), h, lin_b, c.has_residual ? &res : nullptr, gain, beta, y,
-                                 mean, rstd);
+                                 mean, rstd, layout);
   };
   run_forward();
   const std::vector<float> h1 = Download(Rt(), h), y1 = Download(Rt(), y);
@@ -210,7 +211,7 @@ TEST_P(BiasResidualLayerNormTest, ForwardBackwardMatchReferenceAndFiniteDifferen
   Tensor y_plain = MakeTensor(Rt(), {rows, d});
   Tensor mean_plain = MakeTensor(Rt(), {rows});
   Tensor rstd_plain = MakeTensor(Rt(), {rows});
-  LayerNormForward(Rt(), h, gain, beta, y_plain, mean_plain, rstd_plain);
+  LayerNormForward(Rt(), h, gain, beta, y_plain, mean_plain, rstd_plain, layout);
   EXPECT_TRUE(test::BitwiseEqual(Download(Rt(), y_plain), y1));
   EXPECT_TRUE(test::BitwiseEqual(Download(Rt(), mean_plain), Download(Rt(), mean)));
   EXPECT_TRUE(test::BitwiseEqual(Download(Rt(), rstd_plain), Download(Rt(), rstd)));
@@ -228,7 +229,7 @@ TEST_P(BiasResidualLayerNormTest, ForwardBackwardMatchReferenceAndFiniteDifferen
   Tensor dx = MakeTensor(Rt(), {rows, s.in});
   Tensor dw = MakeTensor(Rt(), {d, s.in});
   Tensor dlb = MakeTensor(Rt(), {d});
-  LayerNormBackward(Rt(), h, gain, mean, rstd, r1, &dh, dgain, dbeta, /*accumulate=*/true);
+  LayerNormBackward(Rt(), h, gain, mean, rstd, r1, &dh, dgain, dbeta, /*accumulate=*/true, layout);
   LinearBackward(Rt(), x, w, dh, &dx, dw, dlb);
   ExpectWithin(name + " d residual", test::RelativeError(Download(Rt(), dh), dh_ref),
                kBackwardTolerance);
@@ -267,6 +268,13 @@ TEST_P(BiasResidualLayerNormTest, ForwardBackwardMatchReferenceAndFiniteDifferen
   run_forward();
   EXPECT_TRUE(test::BitwiseEqual(Download(Rt(), h), h1));
   EXPECT_TRUE(test::BitwiseEqual(Download(Rt(), y), y1));
+}
+
+TEST_P(BiasResidualLayerNormTest, ForwardBackwardMatchReferenceAndFiniteDifferences) {
+  for (RowLayout layout : {RowLayout::kItemPerRow, RowLayout::kGroupPerRow}) {
+    SCOPED_TRACE(RowLayoutName(layout));
+    CheckBiasResidualLayerNorm(GetParam(), layout);
+  }
 }
 
 INSTANTIATE_TEST_SUITE_P(

@@ -211,13 +211,13 @@ TEST(GemmBackends, ChoiceByNameEnvironmentAndDeviceType) {
   // auto without a tuning cache entry: by device type (PoCL's device is a CPU).
   cl::DeviceInfo cpu = device, gpu = device;
   cpu.type = "CPU", gpu.type = "GPU";
-  const std::string none = std::string(SILK_TEST_TMP) + "/no-such-tuning-file.json";
+  const std::string none = test::TmpDir() + "/no-such-tuning-file.json";
   setenv("SILK_TUNING_FILE", none.c_str(), 1);
   gpu.platform_name = "Some GPU platform";  // no shipped entry matches it
   EXPECT_EQ(cl::ResolveGemmBackend(cpu, "auto"), cl::GemmBackend::kCpu);
   EXPECT_EQ(cl::ResolveGemmBackend(gpu, "auto"), cl::GemmBackend::kClblast);
   // A tuning cache entry for the device records what `silk tune` measured; auto follows it.
-  const std::string cache = std::string(SILK_TEST_TMP) + "/gemm-choice-tuning.json";
+  const std::string cache = test::TmpDir() + "/gemm-choice-tuning.json";
   {
     std::ofstream out(cache);
     out << R"({"format": "silk-clblast-tuning", "version": 1, "entries": [{"name": "t",

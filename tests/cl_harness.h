@@ -14,6 +14,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <functional>
 #include <random>
@@ -35,6 +36,13 @@ inline cl::Runtime& Rt() {
     return runtime;
   }();
   return *rt;
+}
+
+// The folder for the tests' scratch files: $SILK_TEST_TMP when set (a relocated test binary, as
+// in the bundle of scripts/bundle), else the build tree's test-tmp (SILK_TEST_TMP at build time).
+inline std::string TmpDir() {
+  const char* env = std::getenv("SILK_TEST_TMP");
+  return env && *env ? env : SILK_TEST_TMP;
 }
 
 // n floats uniform in [lo, hi), the same for the same seed on every run.

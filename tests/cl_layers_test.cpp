@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <functional>
 #include <string>
 #include <vector>
@@ -144,8 +146,9 @@ struct RowsCols {
 
 class LayerNormTest : public ::testing::TestWithParam<RowsCols> {};
 
-TEST_P(LayerNormTest, ForwardBackwardMatchReferenceAndFiniteDifferences) {
-  const auto [rows, d] = GetParam();
+// Both layouts (lib/row_layout.h) run on every device: the GPU's one group per row is checked on
+// PoCL too.
+void CheckLayerNorm(RowLayout layout, int64_t rows, int64_t d) {
   std::vector<float> hx, hg, hb, hr, hprev;
   // Rows with an offset and a scale, as a residual stream has.
   Tensor x = test::RandomTensor({rows, d}, 500 + rows * d, &hx, -2.0f, 3.0f);
@@ -158,10 +161,10 @@ TEST_P(LayerNormTest, ForwardBackwardMatchReferenceAndFiniteDifferences) {
   Tensor dx = test::RandomTensor({rows, d}, 900 + rows, &hprev);
   Tensor dg = MakeTensor(Rt(), {d});
   Tensor dbias = MakeTensor(Rt(), {d});
-  const std::string name = Name("layernorm", rows, d);
+  const std::string name = Name("layernorm", rows, d) + " (" + RowLayoutName(layout) + " per row)";
   const Vec xd = ToDouble(hx), gd = ToDouble(hg), bd = ToDouble(hb), r = ToDouble(hr);
 
-  LayerNormForward(Rt(), x, g, b, y, mean, rstd);
+  LayerNormForward(Rt(), x, g, b, y, mean, rstd, layout);
   const std::vector<float> y1 = Download(Rt(), y);
   ExpectWithin(name + " forward", test::RelativeError(y1, LayerNormReference(xd, gd, bd, rows, d)),
                kForwardTolerance);
@@ -169,7 +172,7 @@ TEST_P(LayerNormTest, ForwardBackwardMatchReferenceAndFiniteDifferences) {
   Vec dx_ref, dg_ref, db_ref;
   LayerNormBackwardReference(xd, gd, r, rows, d, &dx_ref, &dg_ref, &db_ref);
   // accumulate = true on dx: the residual stream's gradient is added to.
-  LayerNormBackward(Rt(), x, g, mean, rstd, dy, &dx, dg, dbias, /*accumulate=*/false);
+  LayerNormBackward(Rt(), x, g, mean, rstd, dy, &dx, dg, dbias, /*accumulate=*/false, layout);
   const std::vector<float> dx1 = Download(Rt(), dx), dg1 = Download(Rt(), dg),
                            db1 = Download(Rt(), dbias);
   ExpectWithin(name + " dx", test::RelativeError(dx1, dx_ref), kBackwardTolerance);
@@ -183,10 +186,10 @@ TEST_P(LayerNormTest, ForwardBackwardMatchReferenceAndFiniteDifferences) {
   ExpectWithin(name + " dgain fd", test::FiniteDifferenceError(loss_g, gd, dg_ref), kFdTolerance);
   ExpectWithin(name + " dbias fd", test::FiniteDifferenceError(loss_b, bd, db_ref), kFdTolerance);
 
-  LayerNormForward(Rt(), x, g, b, y, mean, rstd);
+  LayerNormForward(Rt(), x, g, b, y, mean, rstd, layout);
   EXPECT_TRUE(test::BitwiseEqual(Download(Rt(), y), y1));
   Upload(Rt(), dx, hprev);
-  LayerNormBackward(Rt(), x, g, mean, rstd, dy, &dx, dg, dbias, /*accumulate=*/true);
+  LayerNormBackward(Rt(), x, g, mean, rstd, dy, &dx, dg, dbias, /*accumulate=*/true, layout);
   Vec sum(dx_ref.size());
   for (size_t i = 0; i < sum.size(); ++i) sum[i] = hprev[i] + dx_ref[i];
   ExpectWithin(name + " dx accumulated", test::RelativeError(Download(Rt(), dx), sum),
@@ -198,9 +201,41 @@ TEST_P(LayerNormTest, ForwardBackwardMatchReferenceAndFiniteDifferences) {
   }()));
 }
 
+TEST_P(LayerNormTest, ForwardBackwardMatchReferenceAndFiniteDifferences) {
+  const auto [rows, d] = GetParam();
+  for (RowLayout layout : {RowLayout::kItemPerRow, RowLayout::kGroupPerRow}) {
+    SCOPED_TRACE(RowLayoutName(layout));
+    CheckLayerNorm(layout, rows, d);
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(OddShapes, LayerNormTest,
                          ::testing::Values(RowsCols{1, 13}, RowsCols{7, 37}, RowsCols{41, 13},
-                                           RowsCols{64, 37}, RowsCols{7, 300}));
+                                           RowsCols{64, 37}, RowsCols{7, 300}, RowsCols{33, 1025}));
+
+// The layout follows the device type unless forced (SILK_ROW_LAYOUT or an explicit layout).
+TEST(RowLayout, FollowsTheDeviceTypeAndSilkRowLayout) {
+  unsetenv("SILK_ROW_LAYOUT");
+  const RowLayout automatic = ResolveRowLayout(Rt());
+  std::fprintf(stderr, "[cl_harness] row layout on %s (%s): %s per row\n",
+               Rt().device().device_name.c_str(), Rt().device().type.c_str(),
+               RowLayoutName(automatic));
+  EXPECT_EQ(automatic,
+            Rt().device().type == "CPU" ? RowLayout::kItemPerRow : RowLayout::kGroupPerRow);
+  EXPECT_EQ(ResolveRowLayout(Rt(), RowLayout::kItemPerRow), RowLayout::kItemPerRow);
+  setenv("SILK_ROW_LAYOUT", "group", 1);
+  EXPECT_EQ(ResolveRowLayout(Rt()), RowLayout::kGroupPerRow);
+  EXPECT_EQ(ResolveRowLayout(Rt(), RowLayout::kItemPerRow), RowLayout::kItemPerRow);
+  setenv("SILK_ROW_LAYOUT", "rows", 1);
+  EXPECT_THROW(ResolveRowLayout(Rt()), Error);
+  unsetenv("SILK_ROW_LAYOUT");
+  // Group sizes: powers of two covering the row, at most 256.
+  const cl::Kernel k =
+      Rt().GetKernel("layernorm.cl", "layernorm_forward_group", GroupReducePrelude());
+  EXPECT_EQ(RowGroupSize(Rt(), k, 1), 1u);
+  EXPECT_EQ(RowGroupSize(Rt(), k, 41), 64u);
+  EXPECT_EQ(RowGroupSize(Rt(), k, 1025), 256u);
+}
 
 // ---------------------------------------------------------------------------------------------
 // ReLU, PReLU

@@ -195,7 +195,7 @@ TEST(SilkModel, ModelFileRoundTripGivesIdenticalOutputsAndDamageIsRefused) {
   const nlohmann::json skeleton = {{"joints", {{{"name", "Hips"}, {"parent", -1}}}}};
   const nlohmann::json layout = {
       {"pose_space", "root"}, {"velocity", "input"}, {"fill", "zeros"}, {"keypos", false}};
-  const std::string path = std::string(SILK_TEST_TMP) + "/cl_model_roundtrip.safetensors";
+  const std::string path = test::TmpDir() + "/cl_model_roundtrip.safetensors";
   SaveModelFile(path, MakeModelFile(a, norm, skeleton, layout, 123, {{"window_offset", 5}}));
 
   const ModelFile loaded = LoadModelFile(path);

@@ -20,7 +20,7 @@ const std::string kPoclPlatform = "Portable Computing Language";
 const std::string kPoclDevice = "pthread-skylake-avx512-AMD EPYC";
 const std::string kPoclVersion = "OpenCL 3.0 PoCL HSTR: pthread-x86_64-pc-linux-gnu-skylake-avx512";
 
-std::string TmpPath(const std::string& name) { return std::string(SILK_TEST_TMP) + "/" + name; }
+std::string TmpPath(const std::string& name) { return test::TmpDir() + "/" + name; }
 
 const char kCacheFile[] = R"({"format": "silk-clblast-tuning", "version": 1, "entries": [
   {"name": "other device", "device": "some GPU", "kernels": {"GemmRoutine": {"XGEMM_MIN_INDIRECT_SIZE": 7}}},
@@ -144,7 +144,7 @@ TEST(TuningFile, CachePathFromTheEnvironment) {
 class TunedGemm : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    setenv("SILK_TUNING_FILE", (std::string(SILK_TEST_TMP) + "/no_tuning_cache.json").c_str(), 1);
+    setenv("SILK_TUNING_FILE", (test::TmpDir() + "/no_tuning_cache.json").c_str(), 1);
     unsetenv("SILK_TUNING");
     const ClblastTuning& t = EnsureClblastTuning(test::Rt().device());
     std::fprintf(stderr, "[cl_tuning] %s\n", t.Describe(test::Rt().device().device_name).c_str());
