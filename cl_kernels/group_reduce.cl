@@ -3,43 +3,28 @@
 // item passes its partial value, and every item gets the group's total. The tree's order is fixed
 // (deterministic for a given local size). `scratch` holds one value per item and may be reused
 // right after the call (the last barrier protects it).
+//
+//   float  group_sum(float v, __local float* scratch)
+//   float2 group_sum2(float2 v, __local float2* scratch)   two sums in one tree
+//   float  group_max(float v, __local float* scratch)
 
-float group_sum(const float value, __local float* scratch) {
-  const int lid = get_local_id(0);
-  scratch[lid] = value;
-  barrier(CLK_LOCAL_MEM_FENCE);
-  for (int stride = get_local_size(0) / 2; stride > 0; stride /= 2) {
-    if (lid < stride) scratch[lid] += scratch[lid + stride];
-    barrier(CLK_LOCAL_MEM_FENCE);
+#define GROUP_REDUCE(NAME, TYPE, COMBINE)                                   \
+  TYPE NAME(const TYPE value, __local TYPE* scratch) {                      \
+    const int lid = get_local_id(0);                                        \
+    scratch[lid] = value;                                                   \
+    barrier(CLK_LOCAL_MEM_FENCE);                                           \
+    for (int stride = get_local_size(0) / 2; stride > 0; stride /= 2) {     \
+      if (lid < stride) scratch[lid] = COMBINE(scratch[lid], scratch[lid + stride]); \
+      barrier(CLK_LOCAL_MEM_FENCE);                                         \
+    }                                                                       \
+    const TYPE total = scratch[0];                                          \
+    barrier(CLK_LOCAL_MEM_FENCE);                                           \
+    return total;                                                           \
   }
-  const float total = scratch[0];
-  barrier(CLK_LOCAL_MEM_FENCE);
-  return total;
-}
 
-// Two sums at once (one tree, half the barriers); scratch holds 2 floats per item.
-float2 group_sum2(const float2 value, __local float2* scratch) {
-  const int lid = get_local_id(0);
-  scratch[lid] = value;
-  barrier(CLK_LOCAL_MEM_FENCE);
-  for (int stride = get_local_size(0) / 2; stride > 0; stride /= 2) {
-    if (lid < stride) scratch[lid] += scratch[lid + stride];
-    barrier(CLK_LOCAL_MEM_FENCE);
-  }
-  const float2 total = scratch[0];
-  barrier(CLK_LOCAL_MEM_FENCE);
-  return total;
-}
-
-float group_max(const float value, __local float* scratch) {
-  const int lid = get_local_id(0);
-  scratch[lid] = value;
-  barrier(CLK_LOCAL_MEM_FENCE);
-  for (int stride = get_local_size(0) / 2; stride > 0; stride /= 2) {
-    if (lid < stride) scratch[lid] = fmax(scratch[lid], scratch[lid + stride]);
-    barrier(CLK_LOCAL_MEM_FENCE);
-  }
-  const float total = scratch[0];
-  barrier(CLK_LOCAL_MEM_FENCE);
-  return total;
-}
+#define GROUP_ADD(a, b) ((a) + (b))
+GROUP_REDUCE(group_sum, float, GROUP_ADD)
+GROUP_REDUCE(group_sum2, float2, GROUP_ADD)
+GROUP_REDUCE(group_max, float, fmax)
+#undef GROUP_ADD
+#undef GROUP_REDUCE
