@@ -61,6 +61,7 @@ int main(int argc, char** argv) {
     resume.tensors["adam.v"] = Ramp({6});
     resume.tensors["weights.out.bias"] = Ramp({2});
     resume.tensors["empty"] = Ramp({0});
+    fs::create_directories(corpus / "resume_file");  // not in git: no resume file is committed
     silk::SaveResumeFile((corpus / "resume_file" / "tiny.resume").string(), resume);
 
     for (const auto& entry : fs::directory_iterator(corpus / "bvh")) {
