@@ -10,6 +10,7 @@
 #include "cli/command.h"
 #include "dataio/atomic_file.h"
 #include "dataio/error.h"
+#include "lib/device.h"
 #include "lib/program_cache.h"
 
 namespace silk::cli {
@@ -63,7 +64,7 @@ bool ParseOrHelp(const Args& args, const std::string& command, const std::string
   }
   if (vm.count("gemm")) {
     const std::string gemm = vm["gemm"].as<std::string>();
-    if (gemm != "auto" && gemm != "clblast" && gemm != "cpu")
+    if (!silk::cl::IsGemmBackendChoice(gemm))
       throw Error("--gemm '" + gemm + "': expected auto, clblast or cpu");
     setenv("SILK_GEMM", gemm.c_str(), 1);
   }

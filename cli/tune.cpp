@@ -304,9 +304,7 @@ int Run(const Args& args) {
   bench.preset = preset, bench.batch = batch, bench.frames = frames, bench.joints = joints;
   bench.repeats = 3, bench.device = device_selector, bench.sections = {"gemm"};
   bench.gemm_backends = {"cpu", "clblast"};
-  std::map<std::string, double> step_seconds;
-  for (const GemmMeasurement& g : RunBench(bench).gemms)
-    for (const auto& [backend, seconds] : g.seconds) step_seconds[backend] += g.per_step * seconds;
+  std::map<std::string, double> step_seconds = StepGemmSeconds(RunBench(bench).gemms);
   entry.gemm_backend = step_seconds["cpu"] <= step_seconds["clblast"] ? "cpu" : "clblast";
   WriteFileAtomically(output, TuningFileText({entry}));
   std::cerr << "silk tune: one training step's GEMMs take " << step_seconds["cpu"] * 1e3

@@ -192,6 +192,13 @@ std::vector<GemmMeasurement> StepGemms(const ModelConfig& c, int64_t batch, int6
   return list;
 }
 
+std::map<std::string, double> StepGemmSeconds(const std::vector<GemmMeasurement>& gemms) {
+  std::map<std::string, double> total;
+  for (const GemmMeasurement& g : gemms)
+    for (const auto& [backend, seconds] : g.seconds) total[backend] += g.per_step * seconds;
+  return total;
+}
+
 std::string GemmMeasurement::op() const {
   return std::string(transpose_a ? "T" : "N") + (transpose_b ? "T" : "N");
 }
@@ -379,7 +386,6 @@ std::string BenchTable(const BenchResult& r) {
       out << line;
     }
     out << "\n";
-    std::map<std::string, double> step_seconds;
     for (const GemmMeasurement& g : r.gemms) {
       std::snprintf(line, sizeof line, "%-15s %2s %5lld %6lld %5lld %6lld %5d", g.name.c_str(),
                     g.op().c_str(), static_cast<long long>(g.batch), static_cast<long long>(g.m),
@@ -389,11 +395,11 @@ std::string BenchTable(const BenchResult& r) {
         std::snprintf(line, sizeof line, " %11s %8.1f", Milliseconds(g.seconds.at(b)).c_str(),
                       g.gflops(b));
         out << line;
-        step_seconds[b] += g.per_step * g.seconds.at(b);
       }
       out << "\n";
     }
     out << "all GEMMs of one training step:";
+    std::map<std::string, double> step_seconds = StepGemmSeconds(r.gemms);
     for (const std::string& b : r.options.gemm_backends)
       out << " " << b << " " << Milliseconds(step_seconds[b]);
     out << "\n\n";

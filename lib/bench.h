@@ -87,6 +87,9 @@ struct BenchResult {
 // the layers' calling conventions, `per_step` counting the calls of each shape.
 std::vector<GemmMeasurement> StepGemms(const ModelConfig& config, int64_t batch, int64_t frames);
 
+// Backend -> seconds of all GEMMs of one training step: the sum of per_step x one call.
+std::map<std::string, double> StepGemmSeconds(const std::vector<GemmMeasurement>& gemms);
+
 // Throws silk::Error for bad options (unknown preset or section, sizes < 1).
 BenchResult RunBench(const BenchOptions& options);
 

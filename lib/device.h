@@ -56,6 +56,8 @@ enum class GemmBackend { kClblast, kCpu };
 // silk::Error. (Defined in lib/gemm.cpp.)
 GemmBackend ResolveGemmBackend(const DeviceInfo& device, const std::string& choice = "");
 const char* GemmBackendName(GemmBackend backend);  // "clblast", "cpu"
+// Whether `choice` is one ResolveGemmBackend takes: "auto", "clblast" or "cpu".
+bool IsGemmBackendChoice(const std::string& choice);
 
 // One context and one in-order queue on the chosen device. Layers take a Runtime&.
 class Runtime {

@@ -103,12 +103,16 @@ const char* GemmBackendName(GemmBackend backend) {
   return backend == GemmBackend::kCpu ? "cpu" : "clblast";
 }
 
+bool IsGemmBackendChoice(const std::string& choice) {
+  return choice == "auto" || choice == "clblast" || choice == "cpu";
+}
+
 GemmBackend ResolveGemmBackend(const DeviceInfo& device, const std::string& choice) {
   std::string name = choice;
   if (name.empty()) name = EnvOrEmpty("SILK_GEMM");
   if (name == "cpu") return GemmBackend::kCpu;
   if (name == "clblast") return GemmBackend::kClblast;
-  if (!name.empty() && name != "auto")
+  if (!name.empty() && !IsGemmBackendChoice(name))
     throw Error("unknown GEMM backend '" + name + "'" + (choice.empty() ? " in SILK_GEMM" : "") +
                 " (expected auto, clblast or cpu)");
   // auto: what `silk tune` measured for this device, else by device type.

@@ -46,15 +46,6 @@ Cache& TheCache() {
   return *cache;
 }
 
-std::string DeviceString(cl_device_id device, cl_device_info what) {
-  size_t size = 0;
-  if (clGetDeviceInfo(device, what, 0, nullptr, &size) != CL_SUCCESS || size == 0) return "";
-  std::string text(size, '\0');
-  clGetDeviceInfo(device, what, size, text.data(), nullptr);
-  while (!text.empty() && text.back() == '\0') text.pop_back();
-  return text;
-}
-
 // 128-bit FNV-1a (two 64-bit lanes with different offsets) as 32 hex digits.
 std::string Hash(const std::string& text) {
   uint64_t h1 = 14695981039346656037ull, h2 = 0x9ae16a3b2f90404full;
