@@ -37,7 +37,9 @@ find_package(nlohmann_json 3 REQUIRED)
 # Where tests and benchmarks find the real data (read-only, never copied).
 set(SILK_SHARED_DATA "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "LaFAN1/Bandai Namco data")
 if(SILK_FUZZ)
+  add_subdirectory(lib/util)
   add_subdirectory(dataio)
+  add_subdirectory(lib/windows)
   add_subdirectory(tests/fuzz)
   return()
 endif()
@@ -59,7 +61,7 @@ else()
 endif()
 
 add_subdirectory(dataio)
-add_subdirectory(lib)
+add_subdirectory(lib)  # lib/CMakeLists.txt lists the targets and what each may use
 add_subdirectory(cli)
 add_subdirectory(bench)
 

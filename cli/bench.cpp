@@ -1,14 +1,13 @@
 // silk bench: speed of the model on random data (GEMMs at the model's shapes, forward, training
 // step, fill latency, device memory); see docs/performance.md.
 
-#include "lib/bench.h"
-
 #include <iostream>
 #include <sstream>
 #include <string>
 #include <vector>
 
 #include "cli/command.h"
+#include "lib/eval/speed_bench.h"
 
 namespace silk::cli {
 

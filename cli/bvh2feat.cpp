@@ -5,9 +5,9 @@
 
 #include "cli/command.h"
 #include "dataio/bvh.h"
-#include "dataio/error.h"
 #include "dataio/feature_stream.h"
 #include "dataio/features.h"
+#include "lib/util/error.h"
 
 namespace silk::cli {
 
@@ -51,7 +51,7 @@ int Run(const Args& args) {
   } else {
     rig = DetectFeatureRig(motion);
   }
-  if (vm.count("forward")) ParseForwardAxis(vm["forward"].as<std::string>(), &rig);
+  if (vm.count("forward")) rig.forward = ParseForwardAxis(vm["forward"].as<std::string>());
   FeatureClip clip;
   clip.header.skeleton = motion.skeleton;
   clip.header.frame_time = motion.frame_time;

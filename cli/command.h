@@ -28,8 +28,8 @@ bool ParseOrHelp(const Args& args, const std::string& command, const std::string
                  const boost::program_options::positional_options_description& positional,
                  boost::program_options::variables_map& vm);
 
-// Adds --gemm auto|clblast|cpu (the GEMM backend, lib/gemm.h) to `options`. ParseOrHelp applies
-// it: the value replaces env SILK_GEMM for this process, which every runtime reads.
+// Adds --gemm auto|clblast|cpu (the GEMM backend, lib/compute/gemm.h) to `options`. ParseOrHelp
+// applies it: the value replaces env SILK_GEMM for this process, which every runtime reads.
 void AddGemmOption(boost::program_options::options_description& options);
 
 }  // namespace silk::cli

@@ -6,7 +6,7 @@
 #include <string>
 
 #include "cli/command.h"
-#include "lib/device.h"
+#include "lib/compute/device.h"
 
 namespace silk::cli {
 

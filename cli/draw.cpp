@@ -9,9 +9,9 @@
 
 #include "cli/command.h"
 #include "dataio/bvh.h"
-#include "dataio/error.h"
-#include "dataio/pose_strip.h"
-#include "dataio/svg_plot.h"
+#include "lib/render/pose_strip.h"
+#include "lib/render/svg_plot.h"
+#include "lib/util/error.h"
 
 namespace silk::cli {
 namespace {

@@ -12,11 +12,11 @@
 
 #include "cli/command.h"
 #include "dataio/bvh.h"
-#include "dataio/error.h"
 #include "dataio/ik.h"
-#include "dataio/lafan1.h"
-#include "dataio/metrics.h"
-#include "lib/inference.h"
+#include "lib/eval/lafan1.h"
+#include "lib/eval/methods.h"
+#include "lib/eval/metrics.h"
+#include "lib/util/error.h"
 
 namespace silk::cli {
 

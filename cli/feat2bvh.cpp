@@ -4,10 +4,10 @@
 
 #include "cli/command.h"
 #include "dataio/bvh.h"
-#include "dataio/error.h"
 #include "dataio/feature_stream.h"
 #include "dataio/ik.h"
 #include "dataio/reconstruct.h"
+#include "lib/util/error.h"
 
 namespace silk::cli {
 

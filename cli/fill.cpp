@@ -1,8 +1,6 @@
 // silk fill: generates the frames of one or more gaps of a BVH clip or a feature stream
 // (docs/fill.md). Frames outside the gaps are passed through unchanged.
 
-#include "dataio/fill.h"
-
 #include <algorithm>
 #include <cctype>
 #include <cstdlib>
@@ -13,14 +11,15 @@
 #include <vector>
 
 #include "cli/command.h"
-#include "dataio/atomic_file.h"
 #include "dataio/bvh.h"
-#include "dataio/error.h"
 #include "dataio/feature_stream.h"
 #include "dataio/features.h"
 #include "dataio/ik.h"
 #include "dataio/reconstruct.h"
-#include "lib/inference.h"
+#include "lib/fill/inbetweener.h"
+#include "lib/util/atomic_file.h"
+#include "lib/util/error.h"
+#include "lib/windows/gaps.h"
 
 namespace silk::cli {
 

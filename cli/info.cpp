@@ -7,12 +7,12 @@
 #include <string>
 
 #include "cli/command.h"
-#include "dataio/atomic_file.h"
 #include "dataio/bvh.h"
-#include "dataio/error.h"
 #include "dataio/feature_stream.h"
 #include "dataio/features.h"
-#include "lib/model_file.h"
+#include "lib/model/model_file.h"
+#include "lib/util/atomic_file.h"
+#include "lib/util/error.h"
 
 namespace silk::cli {
 
@@ -62,7 +62,8 @@ void PrintText(const std::string& path, const Summary& s) {
   out << "  joints " << joints << ", channels per frame " << s.skeleton.channel_count() << "\n";
   if (s.has_rig) {
     out << "  feature rig: pelvis " << s.skeleton.joints[s.rig.pelvis].name << " (joint "
-        << s.rig.pelvis << "), forward " << ForwardAxisName(s.rig) << " of the pelvis, up +Y\n";
+        << s.rig.pelvis << "), forward " << FormatForwardAxis(s.rig.forward)
+        << " of the pelvis, up +Y\n";
   } else {
     out << "  feature rig: not detectable (" << s.rig_error << ")\n";
   }
@@ -104,7 +105,7 @@ void PrintJson(const std::string& path, const Summary& s) {
   if (s.has_rig) {
     rig = {{"pelvis", s.rig.pelvis},
            {"pelvis_name", s.skeleton.joints[s.rig.pelvis].name},
-           {"forward_axis", ForwardAxisName(s.rig)}};
+           {"forward_axis", FormatForwardAxis(s.rig.forward)}};
   } else {
     rig = {{"error", s.rig_error}};
   }

@@ -8,10 +8,10 @@
 #include <string>
 
 #include "cli/command.h"
-#include "dataio/atomic_file.h"
-#include "dataio/error.h"
-#include "lib/device.h"
-#include "lib/program_cache.h"
+#include "lib/compute/device.h"
+#include "lib/compute/program_cache.h"
+#include "lib/util/atomic_file.h"
+#include "lib/util/error.h"
 
 namespace silk::cli {
 

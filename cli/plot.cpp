@@ -4,8 +4,8 @@
 #include <string>
 
 #include "cli/command.h"
-#include "dataio/error.h"
-#include "dataio/svg_plot.h"
+#include "lib/render/svg_plot.h"
+#include "lib/util/error.h"
 
 namespace silk::cli {
 namespace {

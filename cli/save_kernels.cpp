@@ -1,5 +1,5 @@
 // silk save-kernels: writes the compiled OpenCL programs of an earlier silk process into the
-// kernel cache (lib/program_cache.h). silk starts it itself, detached, when a command built
+// kernel cache (lib/compute/program_cache.h). silk starts it itself, detached, when a command built
 // programs from source; not meant to be run by hand.
 
 #include <unistd.h>
@@ -11,9 +11,9 @@
 #include <vector>
 
 #include "cli/command.h"
-#include "dataio/error.h"
-#include "lib/device.h"
-#include "lib/program_cache.h"
+#include "lib/compute/device.h"
+#include "lib/compute/program_cache.h"
+#include "lib/util/error.h"
 
 namespace silk::cli {
 

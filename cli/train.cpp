@@ -3,10 +3,10 @@
 #include <iostream>
 
 #include "cli/command.h"
-#include "dataio/error.h"
-#include "dataio/lafan1.h"
-#include "lib/distributed.h"
-#include "lib/trainer.h"
+#include "lib/eval/lafan1.h"
+#include "lib/train/distributed.h"
+#include "lib/train/trainer.h"
+#include "lib/util/error.h"
 
 namespace silk::cli {
 namespace {

@@ -1,6 +1,6 @@
 // silk tune: runs CLBlast's tuners (Debian's clblast-utils) for the GEMM shapes of the model on one
 // device, for a time budget, and writes the best parameters to the per-device tuning cache that
-// every later silk run applies (lib/clblast_tuning.h, docs/performance.md "Tuning").
+// every later silk run applies (lib/compute/clblast_tuning.h, docs/performance.md "Tuning").
 
 #include <poll.h>
 #include <signal.h>
@@ -20,12 +20,12 @@
 #include <vector>
 
 #include "cli/command.h"
-#include "dataio/atomic_file.h"
-#include "dataio/error.h"
-#include "lib/bench.h"
-#include "lib/clblast_tuning.h"
-#include "lib/device.h"
-#include "lib/silk_model.h"
+#include "lib/compute/clblast_tuning.h"
+#include "lib/compute/device.h"
+#include "lib/eval/speed_bench.h"
+#include "lib/model/silk_model.h"
+#include "lib/util/atomic_file.h"
+#include "lib/util/error.h"
 
 namespace silk::cli {
 

@@ -8,8 +8,8 @@
 #include <system_error>
 #include <unordered_set>
 
-#include "dataio/atomic_file.h"
-#include "dataio/error.h"
+#include "lib/util/atomic_file.h"
+#include "lib/util/error.h"
 
 namespace silk {
 

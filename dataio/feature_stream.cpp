@@ -7,8 +7,8 @@
 #include <ostream>
 #include <sstream>
 
-#include "dataio/atomic_file.h"
-#include "dataio/error.h"
+#include "lib/util/atomic_file.h"
+#include "lib/util/error.h"
 
 namespace silk {
 
@@ -91,19 +91,6 @@ json JsonOfVec3(const Vec3& v) { return json::array({v.x(), v.y(), v.z()}); }
 
 }  // namespace
 
-std::string ForwardAxisName(const FeatureRig& rig) {
-  return std::string(rig.forward_sign < 0 ? "-" : "+") + "XYZ"[rig.forward_axis];
-}
-
-void ParseForwardAxis(const std::string& text, FeatureRig* rig) {
-  if (text.size() == 2 && (text[0] == '+' || text[0] == '-') && text[1] >= 'X' && text[1] <= 'Z') {
-    rig->forward_sign = text[0] == '-' ? -1 : 1;
-    rig->forward_axis = text[1] - 'X';
-    return;
-  }
-  throw Error("forward axis must be one of +X -X +Y -Y +Z -Z, not '" + text + "'");
-}
-
 std::string FeatureStreamHeaderJson(const FeatureStreamHeader& header) {
   const Skeleton& skeleton = header.skeleton;
   CheckUtf8Names(skeleton, "feature stream header");
@@ -129,7 +116,7 @@ std::string FeatureStreamHeaderJson(const FeatureStreamHeader& header) {
               {"pelvis_name", header.rig.pelvis >= 0 && header.rig.pelvis < count
                                   ? skeleton.joints[header.rig.pelvis].name
                                   : std::string()},
-              {"forward_axis", ForwardAxisName(header.rig)}}},
+              {"forward_axis", FormatForwardAxis(header.rig.forward)}}},
             {"layout", LayoutJson(count)}};
   return j.dump();
 }
@@ -179,7 +166,7 @@ FeatureStreamHeader FeatureStreamHeaderOfJson(const std::string& text,
     if (header.rig.pelvis < 0 || header.rig.pelvis >= count) {
       throw Error(where + ": rig pelvis " + std::to_string(header.rig.pelvis) + " is not a joint");
     }
-    ParseForwardAxis(rig.at("forward_axis").get<std::string>(), &header.rig);
+    header.rig.forward = ParseForwardAxis(rig.at("forward_axis").get<std::string>());
     if (j.at("layout") != LayoutJson(count)) {
       throw Error(where + ": layout is not the version-1 pose layout for " + std::to_string(count) +
                   " joints (9J+4 = " + std::to_string(PoseSize(count)) +

@@ -80,8 +80,4 @@ void WriteFeatureStreamFile(const std::string& path, const FeatureClip& clip);  
 // True if the bytes start with the magic.
 bool LooksLikeFeatureStream(const std::string& bytes);
 
-// "+X", "-Y", ... for a rig's forward axis, and back (throws silk::Error).
-std::string ForwardAxisName(const FeatureRig& rig);
-void ParseForwardAxis(const std::string& text, FeatureRig* rig);
-
 }  // namespace silk

@@ -5,7 +5,7 @@
 #include <cmath>
 #include <string>
 
-#include "dataio/error.h"
+#include "lib/util/error.h"
 
 namespace silk {
 
@@ -83,7 +83,7 @@ bool FindLeftRight(const Skeleton& skeleton, int* left, int* right) {
 
 // Yaw θ of a world rotation's forward axis: R_y(θ) maps +X onto the ground projection.
 double YawOf(const Mat3& pelvis_rotation, const FeatureRig& rig) {
-  Vec3 forward = pelvis_rotation.col(rig.forward_axis) * static_cast<double>(rig.forward_sign);
+  Vec3 forward = pelvis_rotation.col(rig.forward.axis) * static_cast<double>(rig.forward.sign);
   return std::atan2(-forward.z(), forward.x());
 }
 
@@ -176,8 +176,8 @@ FeatureRig DetectFeatureRig(const Motion& motion, int pelvis) {
     throw Error("feature rig: no pelvis axis is consistently forward (best |mean cos| " +
                 std::to_string(std::abs(mean[axis])) + " < 0.5)" + kRigHint);
   }
-  rig.forward_axis = static_cast<int>(axis);
-  rig.forward_sign = mean[axis] > 0 ? 1 : -1;
+  rig.forward.axis = static_cast<int>(axis);
+  rig.forward.sign = mean[axis] > 0 ? 1 : -1;
   return rig;
 }
 
@@ -274,6 +274,25 @@ void CanonicalisePoses(double* poses, int frames, int joints, int anchor) {
     pose[2] = std::cos(theta);
     pose[3] = std::sin(theta);
   }
+}
+
+ForwardAxis ParseForwardAxis(const std::string& text) {
+  std::string axis = text;
+  ForwardAxis forward;
+  if (!axis.empty() && (axis[0] == '+' || axis[0] == '-')) {
+    forward.sign = axis[0] == '-' ? -1 : 1;
+    axis = axis.substr(1);
+  }
+  const char c =
+      axis.size() == 1 ? static_cast<char>(std::toupper(static_cast<unsigned char>(axis[0]))) : '?';
+  if (c < 'X' || c > 'Z')
+    throw Error("forward axis must be one of +X -X +Y -Y +Z -Z, not '" + text + "'");
+  forward.axis = c - 'X';
+  return forward;
+}
+
+std::string FormatForwardAxis(const ForwardAxis& forward) {
+  return std::string(forward.sign < 0 ? "-" : "+") + static_cast<char>('X' + forward.axis);
 }
 
 }  // namespace silk

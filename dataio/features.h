@@ -31,11 +31,23 @@ inline int InputSize(int joints) { return 18 * joints + 8; }
 inline int PosePositionOffset() { return 4; }
 inline int PoseRotationOffset(int joints) { return 4 + 3 * joints; }
 
+// The character's forward direction as a signed local axis of the pelvis (LaFAN1: +Y).
+struct ForwardAxis {
+  int axis = 1;  // 0 = X, 1 = Y, 2 = Z
+  int sign = 1;  // +1 or -1
+  bool operator==(const ForwardAxis& other) const {
+    return axis == other.axis && sign == other.sign;
+  }
+  bool operator!=(const ForwardAxis& other) const { return !(*this == other); }
+};
+// "+Y", "-z", "X" (sign optional, any case) -> the axis; throws silk::Error otherwise.
+ForwardAxis ParseForwardAxis(const std::string& text);
+std::string FormatForwardAxis(const ForwardAxis& forward);  // "+X", "-Y", ...
+
 // Which joint carries the trajectory and which of its local axes points forward.
 struct FeatureRig {
-  int pelvis = 0;        // joint index
-  int forward_axis = 1;  // 0 = X, 1 = Y, 2 = Z of the pelvis' local frame
-  int forward_sign = 1;  // +1 or -1
+  int pelvis = 0;  // joint index
+  ForwardAxis forward;
 };
 
 // Pelvis by name (Hips, pelvis, ...; else the first joint with two or more children);

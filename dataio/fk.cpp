@@ -2,7 +2,7 @@
 
 #include <string>
 
-#include "dataio/error.h"
+#include "lib/util/error.h"
 
 namespace silk {
 

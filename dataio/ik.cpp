@@ -6,7 +6,7 @@
 #include <cmath>
 #include <sstream>
 
-#include "dataio/error.h"
+#include "lib/util/error.h"
 
 namespace silk {
 

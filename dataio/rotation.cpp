@@ -5,7 +5,7 @@
 #include <limits>
 #include <string>
 
-#include "dataio/error.h"
+#include "lib/util/error.h"
 
 namespace silk {
 

@@ -4,7 +4,7 @@
 #include <cmath>
 #include <unordered_set>
 
-#include "dataio/error.h"
+#include "lib/util/error.h"
 
 namespace silk {
 

@@ -1,5 +1,5 @@
 # Writes OUT: a C++ file holding every OpenCL file in FILES as a string, keyed by file name.
-set(body "#include <cstring>\n#include \"lib/kernel_sources.h\"\nnamespace silk {\nnamespace {\n")
+set(body "#include <cstring>\n#include \"lib/compute/kernel_sources.h\"\nnamespace silk {\nnamespace {\n")
 set(table "")
 set(index 0)
 foreach(path IN LISTS FILES)

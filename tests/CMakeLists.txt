@@ -14,7 +14,7 @@ foreach(src IN LISTS SILK_TEST_SOURCES)
   get_filename_component(name ${src} NAME_WE)
   string(REGEX MATCH "^[a-z]+" tier ${name})
   add_executable(${name} ${src})
-  target_link_libraries(${name} PRIVATE silk_lib silk_dataio GTest::gtest GTest::gtest_main)
+  target_link_libraries(${name} PRIVATE silk_eval silk_render silk_fill silk_train silk_model silk_compute silk_windows silk_dataio silk_util GTest::gtest GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE
     SILK_SHARED_DATA="${SILK_SHARED_DATA}"
     SILK_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
@@ -24,7 +24,7 @@ foreach(src IN LISTS SILK_TEST_SOURCES)
     add_dependencies(${name} silk)
   endif()
   # The cl tier and the training CLI tests (resume = uninterrupted) run once per GEMM backend
-  # (lib/gemm.h), named with a suffix: Test.Name.cpu, Test.Name.clblast.
+  # (lib/compute/gemm.h), named with a suffix: Test.Name.cpu, Test.Name.clblast.
   if(tier STREQUAL "cl" OR name STREQUAL "cli_train_test")
     set(backends cpu clblast)
     set(per_backend ON)

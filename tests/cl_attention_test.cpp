@@ -1,4 +1,4 @@
-// Relative-position table and multi-head attention (lib/attention.h) against a double CPU
+// Relative-position table and multi-head attention (lib/compute/attention.h) against a double CPU
 // reference of torch_reference.py's arithmetic, its analytic backward and central finite
 // differences.
 
@@ -9,7 +9,7 @@
 #include <cstdio>
 #include <vector>
 
-#include "lib/attention.h"
+#include "lib/compute/attention.h"
 #include "tests/cl_harness.h"
 
 namespace silk {
@@ -226,7 +226,7 @@ struct Case {
 
 class AttentionShapes : public ::testing::TestWithParam<Case> {};
 
-// In both softmax layouts (lib/row_layout.h): the GPU's one group per row runs on PoCL too.
+// In both softmax layouts (lib/compute/row_layout.h): the GPU's one group per row runs on PoCL too.
 void CheckAttention(const Case& c, RowLayout layout) {
   const ref::Shape s{c.batch, c.length, c.heads, c.d_head};
   const int T = c.length, d = s.d();

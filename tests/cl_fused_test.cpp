@@ -13,8 +13,8 @@
 #include <string>
 #include <vector>
 
-#include "lib/layernorm.h"
-#include "lib/linear.h"
+#include "lib/compute/layernorm.h"
+#include "lib/compute/linear.h"
 #include "tests/cl_harness.h"
 
 namespace silk {
@@ -165,7 +165,7 @@ class BiasResidualLayerNormTest : public ::testing::TestWithParam<StreamCase> {}
 // down the stream. With L = sum(y * r1) + sum(h * r2), the model's backward is
 //   dh = r2 + LayerNormBackward(h, dy = r1)   (LayerNormBackward with accumulate into dh)
 //   d res = dh;  dx, dW, d lin_b = LinearBackward(x, W, dh).
-// In both layouts (lib/row_layout.h): the GPU's one group per row is checked on PoCL too.
+// In both layouts (lib/compute/row_layout.h): the GPU's one group per row is checked on PoCL too.
 void CheckBiasResidualLayerNorm(const StreamCase& c, RowLayout layout) {
   const LinearShape& s = c.linear;
   const int64_t rows = s.rows, d = s.out;

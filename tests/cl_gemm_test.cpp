@@ -1,4 +1,4 @@
-// Both GEMM backends (lib/gemm.h: CLBlast and silk's CPU-device kernels) against a double
+// Both GEMM backends (lib/compute/gemm.h: CLBlast and silk's CPU-device kernels) against a double
 // reference: every shape of a training step of the small and tiny presets (fewer windows, same
 // widths), odd shapes that leave tails in every dimension, k long enough to be cut into chunks or
 // split across items, alpha/beta, beta = 0 over NaN, strided views at unaligned offsets, and
@@ -13,9 +13,9 @@
 #include <string>
 #include <vector>
 
-#include "lib/bench.h"
-#include "lib/gemm.h"
-#include "lib/silk_model.h"
+#include "lib/compute/gemm.h"
+#include "lib/eval/speed_bench.h"
+#include "lib/model/silk_model.h"
 #include "tests/cl_harness.h"
 
 namespace silk {

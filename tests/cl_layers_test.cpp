@@ -12,11 +12,11 @@
 #include <string>
 #include <vector>
 
-#include "lib/activation.h"
-#include "lib/elementwise.h"
-#include "lib/layernorm.h"
-#include "lib/linear.h"
-#include "lib/loss.h"
+#include "lib/compute/activation.h"
+#include "lib/compute/elementwise.h"
+#include "lib/compute/layernorm.h"
+#include "lib/compute/linear.h"
+#include "lib/compute/loss.h"
 #include "tests/cl_harness.h"
 
 namespace silk {
@@ -146,8 +146,8 @@ struct RowsCols {
 
 class LayerNormTest : public ::testing::TestWithParam<RowsCols> {};
 
-// Both layouts (lib/row_layout.h) run on every device: the GPU's one group per row is checked on
-// PoCL too.
+// Both layouts (lib/compute/row_layout.h) run on every device: the GPU's one group per row is
+// checked on PoCL too.
 void CheckLayerNorm(RowLayout layout, int64_t rows, int64_t d) {
   std::vector<float> hx, hg, hb, hr, hprev;
   // Rows with an offset and a scale, as a residual stream has.

@@ -7,12 +7,12 @@
 #include <cmath>
 #include <cstdio>
 
-#include "dataio/atomic_file.h"
-#include "lib/elementwise.h"
-#include "lib/loss.h"
-#include "lib/model_io.h"
-#include "lib/optimizer.h"
-#include "lib/silk_model.h"
+#include "lib/compute/elementwise.h"
+#include "lib/compute/loss.h"
+#include "lib/compute/optimizer.h"
+#include "lib/model/model_io.h"
+#include "lib/model/silk_model.h"
+#include "lib/util/atomic_file.h"
 #include "tests/cl_harness.h"
 #include "tests/model_reference.h"
 

@@ -1,4 +1,4 @@
-// AdamW with global gradient clipping (lib/optimizer.h) against a double CPU reference of
+// AdamW with global gradient clipping (lib/compute/optimizer.h) against a double CPU reference of
 // torch.optim.AdamW + torch.nn.utils.clip_grad_norm_.
 
 #include <gtest/gtest.h>
@@ -7,7 +7,7 @@
 #include <cmath>
 #include <vector>
 
-#include "lib/optimizer.h"
+#include "lib/compute/optimizer.h"
 #include "tests/cl_harness.h"
 
 namespace silk {

@@ -1,7 +1,7 @@
 // The OpenCL runtime: errors, device choice, program cache, tensors and views, the arena,
 // element-wise kernels and the CLBlast GEMM wrappers, against double CPU references.
 
-#include "lib/cl_runtime.h"
+#include "lib/compute/cl_runtime.h"
 
 #include <gtest/gtest.h>
 
@@ -10,11 +10,11 @@
 #include <functional>
 #include <limits>
 
-#include "lib/device.h"
-#include "lib/elementwise.h"
-#include "lib/gemm.h"
-#include "lib/program_cache.h"
-#include "lib/tensor.h"
+#include "lib/compute/device.h"
+#include "lib/compute/elementwise.h"
+#include "lib/compute/gemm.h"
+#include "lib/compute/program_cache.h"
+#include "lib/compute/tensor.h"
 #include "tests/cl_harness.h"
 
 namespace silk {
@@ -57,7 +57,7 @@ TEST(ClRuntime, ListsAndSelectsDevices) {
       << message;
 }
 
-// mpirun -np N silk train: which device each local rank drives (lib/device.h).
+// mpirun -np N silk train: which device each local rank drives (lib/compute/device.h).
 TEST(ClRuntime, SelectsADevicePerLocalRank) {
   const std::vector<cl::DeviceInfo> devices = cl::ListDevices();
   ASSERT_FALSE(devices.empty());

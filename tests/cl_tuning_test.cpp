@@ -1,16 +1,16 @@
-// CLBlast tuning (lib/clblast_tuning.h): the shipped defaults parse and match PoCL's CPU device, a
-// cache file overrides them, a malformed one is ignored with a warning, and GEMMs with the tuned
-// parameters applied equal a double reference at model shapes.
+// CLBlast tuning (lib/compute/clblast_tuning.h): the shipped defaults parse and match PoCL's CPU
+// device, a cache file overrides them, a malformed one is ignored with a warning, and GEMMs with
+// the tuned parameters applied equal a double reference at model shapes.
 
 #include <gtest/gtest.h>
 
 #include <cstdlib>
 #include <string>
 
-#include "dataio/atomic_file.h"
-#include "dataio/error.h"
-#include "lib/clblast_tuning.h"
-#include "lib/gemm.h"
+#include "lib/compute/clblast_tuning.h"
+#include "lib/compute/gemm.h"
+#include "lib/util/atomic_file.h"
+#include "lib/util/error.h"
 #include "tests/cl_harness.h"
 
 namespace silk {

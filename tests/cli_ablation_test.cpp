@@ -10,10 +10,10 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-#include "dataio/atomic_file.h"
 #include "dataio/bvh.h"
-#include "dataio/svg_plot.h"
-#include "lib/model_file.h"
+#include "lib/model/model_file.h"
+#include "lib/render/svg_plot.h"
+#include "lib/util/atomic_file.h"
 #include "tests/cli_harness.h"
 
 namespace silk {

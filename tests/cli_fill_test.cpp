@@ -12,10 +12,10 @@
 #include <string>
 #include <vector>
 
-#include "dataio/atomic_file.h"
 #include "dataio/bvh.h"
 #include "dataio/feature_stream.h"
 #include "dataio/fk.h"
+#include "lib/util/atomic_file.h"
 #include "tests/cli_harness.h"
 
 namespace silk {

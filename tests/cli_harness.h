@@ -12,7 +12,7 @@
 #include <string>
 #include <vector>
 
-#include "dataio/atomic_file.h"
+#include "lib/util/atomic_file.h"
 
 namespace silk::test {
 

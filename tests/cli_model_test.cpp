@@ -11,8 +11,8 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-#include "dataio/atomic_file.h"
 #include "dataio/bvh.h"
+#include "lib/util/atomic_file.h"
 #include "tests/cli_harness.h"
 
 namespace silk {

@@ -16,11 +16,11 @@
 #include <string>
 #include <thread>
 
-#include "dataio/atomic_file.h"
 #include "dataio/bvh.h"
 #include "dataio/feature_stream.h"
 #include "dataio/features.h"
-#include "lib/model_file.h"
+#include "lib/model/model_file.h"
+#include "lib/util/atomic_file.h"
 #include "tests/cli_harness.h"
 #include "tests/test_util.h"
 

@@ -18,9 +18,9 @@
 #include <thread>
 #include <vector>
 
-#include "dataio/atomic_file.h"
-#include "dataio/svg_plot.h"
-#include "lib/model_file.h"
+#include "lib/model/model_file.h"
+#include "lib/render/svg_plot.h"
+#include "lib/util/atomic_file.h"
 
 namespace silk {
 namespace {

@@ -10,8 +10,8 @@
 #include <memory>
 #include <string>
 
-#include "dataio/lafan1.h"
-#include "dataio/metrics.h"
+#include "lib/eval/lafan1.h"
+#include "lib/eval/metrics.h"
 
 namespace silk {
 namespace {

@@ -11,9 +11,9 @@
 #include <sstream>
 #include <string>
 
-#include "dataio/atomic_file.h"
 #include "dataio/bvh.h"
 #include "dataio/fk.h"
+#include "lib/util/atomic_file.h"
 
 namespace silk {
 namespace {

@@ -1,4 +1,4 @@
-// The path a model's predictions take in `silk eval` (lib/inference.h
+// The path a model's predictions take in `silk eval` (lib/fill/inbetweener.h
 // PoseFillerBenchmarkMethod: benchmark window -> poses -> filler -> IK reconstruction -> local
 // rotations), checked on LaFAN1-partial with fillers whose answer is known: the true poses
 // (an oracle) must score ~0, and pose-space interpolation must land near the interpolation
@@ -10,9 +10,9 @@
 
 #include "dataio/bvh.h"
 #include "dataio/ik.h"
-#include "dataio/lafan1.h"
-#include "dataio/metrics.h"
-#include "lib/inference.h"
+#include "lib/eval/lafan1.h"
+#include "lib/eval/methods.h"
+#include "lib/eval/metrics.h"
 
 namespace silk {
 namespace {
@@ -31,8 +31,8 @@ TEST(FillerBenchmarkMethod, TruePosesScoreZeroAndInterpolationMatchesTheBaseline
   const Skeleton skeleton = ReadBvhFile(benchmark.test_files.at(0)).skeleton;
   FeatureRig rig;  // LaFAN1: the Hips (joint 0), forward +Y
   rig.pelvis = 0;
-  rig.forward_axis = 1;
-  rig.forward_sign = 1;
+  rig.forward.axis = 1;
+  rig.forward.sign = 1;
   const std::vector<IkChain> legs = FindIkChains(skeleton, IkMode::kLegs);
   const int n = 15;
 

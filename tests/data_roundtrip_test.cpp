@@ -91,8 +91,8 @@ void CheckDataset(const std::string& folder, int min_files, int expected_forward
     FeatureRig rig;
     Worst w = RoundTrip(path, IkMode::kLegs, &rig);
     EXPECT_LT(w.error, 1e-3) << path << " frame " << w.frame << " joint " << w.joint;
-    EXPECT_EQ(rig.forward_axis, expected_forward_axis) << path;
-    EXPECT_EQ(rig.forward_sign, 1) << path;
+    EXPECT_EQ(rig.forward.axis, expected_forward_axis) << path;
+    EXPECT_EQ(rig.forward.sign, 1) << path;
     if (w.error > worst.error) worst = w;
   }
   std::printf(
@@ -167,7 +167,7 @@ void CheckStraightCases(const std::string& label, const std::vector<StraightCase
       FeatureRig rig;
       const Worst w = RoundTrip(c.motion, c.name, ik, &rig);
       EXPECT_LT(w.error, 1e-3) << c.name << " frame " << w.frame << " joint " << w.joint;
-      EXPECT_EQ(rig.forward_axis, expected_forward_axis) << c.name;
+      EXPECT_EQ(rig.forward.axis, expected_forward_axis) << c.name;
       if (w.error > worst.error) worst = w;
       const Worst exact = RoundTrip(c.motion, c.name, ik, &rig, /*precision=*/0.0);
       if (exact.error > exact_worst.error) exact_worst = exact;

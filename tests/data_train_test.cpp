@@ -7,10 +7,10 @@
 #include <filesystem>
 #include <string>
 
-#include "dataio/error.h"
-#include "dataio/svg_plot.h"
-#include "lib/model_file.h"
-#include "lib/trainer.h"
+#include "lib/model/model_file.h"
+#include "lib/render/svg_plot.h"
+#include "lib/train/trainer.h"
+#include "lib/util/error.h"
 
 namespace silk {
 namespace {

@@ -6,9 +6,9 @@
 #include <fstream>
 #include <functional>
 
-#include "dataio/atomic_file.h"
-#include "dataio/error.h"
-#include "dataio/training_data.h"
+#include "lib/train/corpus.h"
+#include "lib/util/atomic_file.h"
+#include "lib/util/error.h"
 #include "tests/test_util.h"
 
 namespace silk {

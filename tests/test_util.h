@@ -6,7 +6,7 @@
 #include <functional>
 #include <string>
 
-#include "dataio/error.h"
+#include "lib/util/error.h"
 
 namespace silk::test {
 

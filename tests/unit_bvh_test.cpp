@@ -9,10 +9,10 @@
 #include <string>
 #include <vector>
 
-#include "dataio/atomic_file.h"
 #include "dataio/bvh.h"
-#include "dataio/error.h"
 #include "dataio/fk.h"
+#include "lib/util/atomic_file.h"
+#include "lib/util/error.h"
 
 namespace silk {
 namespace {

@@ -8,8 +8,8 @@
 #include <limits>
 #include <sstream>
 
-#include "dataio/error.h"
 #include "dataio/feature_stream.h"
+#include "lib/util/error.h"
 
 namespace silk {
 namespace {
@@ -32,8 +32,8 @@ FeatureStreamHeader TestHeader() {
   h.skeleton.joints = {root, hips, head};
   h.frame_time = 1.0 / 30.0;
   h.rig.pelvis = 1;
-  h.rig.forward_axis = 1;
-  h.rig.forward_sign = -1;
+  h.rig.forward.axis = 1;
+  h.rig.forward.sign = -1;
   return h;
 }
 
@@ -67,8 +67,8 @@ TEST(FeatureStream, HeaderRoundTripsExactly) {
   EXPECT_EQ(back.frame_time, h.frame_time);
   EXPECT_EQ(back.frame_count, 17);
   EXPECT_EQ(back.rig.pelvis, 1);
-  EXPECT_EQ(back.rig.forward_axis, 1);
-  EXPECT_EQ(back.rig.forward_sign, -1);
+  EXPECT_EQ(back.rig.forward.axis, 1);
+  EXPECT_EQ(back.rig.forward.sign, -1);
 }
 
 TEST(FeatureStream, PreambleBytes) {

@@ -5,11 +5,11 @@
 
 #include <cmath>
 
-#include "dataio/error.h"
 #include "dataio/features.h"
 #include "dataio/fk.h"
 #include "dataio/reconstruct.h"
 #include "dataio/rotation.h"
+#include "lib/util/error.h"
 
 namespace silk {
 namespace {
@@ -96,11 +96,11 @@ TEST(FeatureRig, DetectsPelvisAndForwardAxis) {
   FeatureRig rig = DetectFeatureRig(TestMotion(20));
   EXPECT_EQ(rig.pelvis, 0);
   // Hips rotation Rz Ry Rx(90): Rx(90) maps local +Y onto world +Z = (left - right) x up.
-  EXPECT_EQ(rig.forward_axis, 1);
-  EXPECT_EQ(rig.forward_sign, 1);
+  EXPECT_EQ(rig.forward.axis, 1);
+  EXPECT_EQ(rig.forward.sign, 1);
   FeatureRig swapped = DetectFeatureRig(TestMotion(20, /*swap_sides=*/true));
-  EXPECT_EQ(swapped.forward_axis, 1);
-  EXPECT_EQ(swapped.forward_sign, -1);
+  EXPECT_EQ(swapped.forward.axis, 1);
+  EXPECT_EQ(swapped.forward.sign, -1);
 }
 
 TEST(FeatureRig, PelvisUnderAnAnimatedRootAndMissingHipsFail) {
@@ -122,7 +122,7 @@ TEST(FeatureRig, PelvisUnderAnAnimatedRootAndMissingHipsFail) {
   }
   FeatureRig rig = DetectFeatureRig(wrapped);
   EXPECT_EQ(rig.pelvis, 1);
-  EXPECT_EQ(rig.forward_axis, 1);
+  EXPECT_EQ(rig.forward.axis, 1);
 
   Motion unnamed = TestMotion(5);
   unnamed.skeleton.joints[1].name = "a";

@@ -1,5 +1,5 @@
 // Gap parsing and validation, pose windows, the interpolation baselines and the model seam
-// (dataio/fill.h) on hand-built motions and the LaFAN1 fixture tests/data/example.bvh.
+// (lib/windows/gaps.h) on hand-built motions and the LaFAN1 fixture tests/data/example.bvh.
 
 #include <gtest/gtest.h>
 
@@ -8,12 +8,12 @@
 #include <vector>
 
 #include "dataio/bvh.h"
-#include "dataio/error.h"
 #include "dataio/features.h"
-#include "dataio/fill.h"
 #include "dataio/fk.h"
 #include "dataio/ik.h"
 #include "dataio/rotation.h"
+#include "lib/util/error.h"
+#include "lib/windows/gaps.h"
 
 namespace silk {
 namespace {

@@ -6,13 +6,13 @@
 #include <cmath>
 #include <cstdio>
 
-#include "dataio/error.h"
 #include "dataio/feature_stream.h"
 #include "dataio/features.h"
 #include "dataio/fk.h"
 #include "dataio/ik.h"
 #include "dataio/reconstruct.h"
 #include "dataio/rotation.h"
+#include "lib/util/error.h"
 
 namespace silk {
 namespace {

@@ -7,10 +7,10 @@
 #include <vector>
 
 #include "dataio/bvh.h"
-#include "dataio/error.h"
 #include "dataio/fk.h"
-#include "dataio/lafan1.h"
-#include "dataio/metrics.h"
+#include "lib/eval/lafan1.h"
+#include "lib/eval/metrics.h"
+#include "lib/util/error.h"
 
 namespace silk {
 namespace {

@@ -7,9 +7,9 @@
 #include <limits>
 #include <nlohmann/json.hpp>
 
-#include "dataio/atomic_file.h"
-#include "dataio/error.h"
-#include "lib/model_file.h"
+#include "lib/model/model_file.h"
+#include "lib/util/atomic_file.h"
+#include "lib/util/error.h"
 #include "tests/test_util.h"
 
 namespace silk {

@@ -10,9 +10,9 @@
 #include <string>
 #include <vector>
 
-#include "dataio/error.h"
-#include "dataio/pose_strip.h"
-#include "dataio/svg_plot.h"
+#include "lib/render/pose_strip.h"
+#include "lib/render/svg_plot.h"
+#include "lib/util/error.h"
 
 namespace silk {
 namespace {

@@ -19,12 +19,12 @@
 #include <sstream>
 #include <string>
 
-#include "dataio/atomic_file.h"
 #include "dataio/bvh.h"
-#include "dataio/error.h"
 #include "dataio/feature_stream.h"
-#include "lib/model_file.h"
-#include "lib/model_io.h"
+#include "lib/model/model_file.h"
+#include "lib/model/model_io.h"
+#include "lib/util/atomic_file.h"
+#include "lib/util/error.h"
 #include "tests/test_util.h"
 
 namespace silk {

@@ -7,10 +7,10 @@
 #include <random>
 #include <vector>
 
-#include "dataio/error.h"
 #include "dataio/fk.h"
 #include "dataio/rotation.h"
 #include "dataio/skeleton.h"
+#include "lib/util/error.h"
 
 namespace silk {
 namespace {

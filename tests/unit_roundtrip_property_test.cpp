@@ -15,11 +15,11 @@
 #include <vector>
 
 #include "dataio/bvh.h"
-#include "dataio/error.h"
 #include "dataio/feature_stream.h"
 #include "dataio/features.h"
-#include "dataio/fill.h"
 #include "dataio/reconstruct.h"
+#include "lib/util/error.h"
+#include "lib/windows/gaps.h"
 
 namespace silk {
 namespace {

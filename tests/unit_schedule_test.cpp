@@ -1,10 +1,11 @@
-// The Noam learning-rate schedule (lib/optimizer.h) against lafan1-benchmark.md 6.9 and 4.6.
+// The Noam learning-rate schedule (lib/compute/optimizer.h) against lafan1-benchmark.md 6.9
+// and 4.6.
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 
-#include "lib/optimizer.h"
+#include "lib/compute/optimizer.h"
 
 namespace silk {
 namespace {

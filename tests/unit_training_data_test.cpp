@@ -8,11 +8,11 @@
 #include <random>
 #include <set>
 
-#include "dataio/error.h"
 #include "dataio/features.h"
-#include "dataio/fill.h"
 #include "dataio/rotation.h"
-#include "dataio/training_data.h"
+#include "lib/train/corpus.h"
+#include "lib/util/error.h"
+#include "lib/windows/gaps.h"
 #include "tests/test_util.h"
 
 namespace silk {
@@ -74,8 +74,8 @@ Motion HandMadeMotion(int frames, double yaw_start = 30.0, double yaw_step = 0.0
 FeatureRig HandMadeRig() {
   FeatureRig rig;
   rig.pelvis = 0;
-  rig.forward_axis = 0;  // +X of the pelvis is forward
-  rig.forward_sign = 1;
+  rig.forward.axis = 0;  // +X of the pelvis is forward
+  rig.forward.sign = 1;
   return rig;
 }
 

@@ -1,6 +1,6 @@
-#include "lib/activation.h"
+#include "lib/compute/activation.h"
 
-#include "lib/elementwise.h"
+#include "lib/compute/elementwise.h"
 
 namespace silk {
 

@@ -2,8 +2,8 @@
 
 // Activations, element-wise on contiguous tensors of any shape. API as in linear.h.
 
-#include "lib/device.h"
-#include "lib/tensor.h"
+#include "lib/compute/device.h"
+#include "lib/compute/tensor.h"
 
 namespace silk {
 

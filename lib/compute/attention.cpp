@@ -1,10 +1,10 @@
-#include "lib/attention.h"
+#include "lib/compute/attention.h"
 
 #include <cmath>
 #include <random>
 
-#include "lib/gemm.h"
-#include "lib/row_layout.h"
+#include "lib/compute/gemm.h"
+#include "lib/compute/row_layout.h"
 
 namespace silk {
 namespace {

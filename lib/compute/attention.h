@@ -15,9 +15,9 @@
 #include <string>
 #include <vector>
 
-#include "lib/device.h"
-#include "lib/row_layout.h"
-#include "lib/tensor.h"
+#include "lib/compute/device.h"
+#include "lib/compute/row_layout.h"
+#include "lib/compute/tensor.h"
 
 namespace silk {
 
@@ -83,7 +83,7 @@ class RelativeAttention {
   // The softmax probabilities of the last Forward, (batch*heads*T, T); row (b*H + h)*T + i.
   const Tensor& probabilities() const { return probs_; }
 
-  // The softmax kernels' layout (lib/row_layout.h); kAuto (the default) follows the device.
+  // The softmax kernels' layout (lib/compute/row_layout.h); kAuto (the default) follows the device.
   void set_row_layout(RowLayout layout) { row_layout_ = layout; }
 
  private:

@@ -1,4 +1,4 @@
-#include "lib/cl_runtime.h"
+#include "lib/compute/cl_runtime.h"
 
 #include <string>
 

@@ -13,7 +13,7 @@
 #include <utility>
 #include <vector>
 
-#include "dataio/error.h"
+#include "lib/util/error.h"
 
 namespace silk::cl {
 

@@ -1,4 +1,4 @@
-#include "lib/clblast_tuning.h"
+#include "lib/compute/clblast_tuning.h"
 
 #include <clblast.h>
 
@@ -9,12 +9,12 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "dataio/error.h"
-#include "lib/cache_folder.h"
+#include "lib/util/cache_folder.h"
+#include "lib/util/error.h"
 
 namespace silk {
 
-// Generated from lib/tuning/pocl-x86_64.json by lib/tuning/embed_tuning.cmake.
+// Generated from lib/compute/tuning/pocl-x86_64.json by lib/compute/tuning/embed_tuning.cmake.
 extern const char kShippedTuningName[];
 extern const char kShippedTuningText[];
 

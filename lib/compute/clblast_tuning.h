@@ -5,7 +5,8 @@
 // "Tuning"). Looked up in this order:
 //   1. the per-device cache file written by `silk tune` (TuningCachePath; SILK_TUNING_FILE
 //      overrides the path),
-//   2. the defaults shipped in lib/tuning/*.json (embedded at build time), matched by platform
+//   2. the defaults shipped in lib/compute/tuning/*.json (embedded at build time), matched by
+//   platform
 //      name, device name prefix and device version,
 //   3. nothing: CLBlast's own database.
 // SILK_TUNING=off skips all of it. A cache file that cannot be read or parsed is not fatal: the
@@ -18,7 +19,7 @@
 //      "kernels": {"Xgemm": {"MWG": 64, ...}, "XgemmDirect": {...}, "GemmRoutine": {...}},
 //      "gemm": "cpu"}]}
 // "gemm" (optional) is the GEMM backend `--gemm auto` picks for the device ("cpu" or
-// "clblast", lib/gemm.h), as `silk tune` measured it.
+// "clblast", lib/compute/gemm.h), as `silk tune` measured it.
 // An entry matches a device when every match field it has holds ("device" is the exact device
 // name); the first matching entry with precision 32 wins. Each kernel must name all of its
 // parameters (CLBlast refuses a partial set).
@@ -28,7 +29,7 @@
 #include <string>
 #include <vector>
 
-#include "lib/device.h"
+#include "lib/compute/device.h"
 
 namespace silk {
 
@@ -52,7 +53,7 @@ std::vector<TuningEntry> ParseTuningFile(const std::string& text, const std::str
 // One tuning file (the entries above) as JSON text, for `silk tune`.
 std::string TuningFileText(const std::vector<TuningEntry>& entries);
 
-// The shipped defaults (lib/tuning/pocl-x86_64.json, embedded) and their name.
+// The shipped defaults (lib/compute/tuning/pocl-x86_64.json, embedded) and their name.
 const char* ShippedTuningText();
 const char* ShippedTuningName();
 

@@ -1,10 +1,10 @@
-#include "lib/device.h"
+#include "lib/compute/device.h"
 
 #include <algorithm>
 #include <cctype>
 #include <cstdlib>
 
-#include "lib/program_cache.h"
+#include "lib/compute/program_cache.h"
 
 #if defined(__SSE2__)
 #include <pmmintrin.h>

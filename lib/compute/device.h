@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "lib/cl_runtime.h"
+#include "lib/compute/cl_runtime.h"
 
 namespace silk::cl {
 
@@ -46,14 +46,14 @@ DeviceInfo SelectDevice(const std::string& selector = "");
 // i mod matches. No selector: rank i takes GPU i mod GPUs, else the first CPU device (shared).
 DeviceInfo SelectDeviceForRank(const std::string& selector, int local_rank);
 
-// Which code computes the GEMMs (lib/gemm.h): CLBlast's kernels (written for GPUs), or silk's
-// own kernels for CPU devices (cl_kernels/gemm_cpu.cl).
+// Which code computes the GEMMs (lib/compute/gemm.h): CLBlast's kernels (written for GPUs), or
+// silk's own kernels for CPU devices (cl_kernels/gemm_cpu.cl).
 enum class GemmBackend { kClblast, kCpu };
 
 // The backend for `device` from `choice`: "clblast", "cpu", or "auto" (also ""): the choice
 // `silk tune` recorded for this device in its tuning cache file, else "cpu" on CPU devices and
 // "clblast" on the others. An empty choice reads env SILK_GEMM first. Anything else throws
-// silk::Error. (Defined in lib/gemm.cpp.)
+// silk::Error. (Defined in lib/compute/gemm.cpp.)
 GemmBackend ResolveGemmBackend(const DeviceInfo& device, const std::string& choice = "");
 const char* GemmBackendName(GemmBackend backend);  // "clblast", "cpu"
 // Whether `choice` is one ResolveGemmBackend takes: "auto", "clblast" or "cpu".
@@ -76,14 +76,14 @@ class Runtime {
   void set_gemm_backend(GemmBackend backend) { gemm_backend_ = backend; }
 
   // Inference promise: while frozen, no parameter (weight) tensor changes, so GemmWeights
-  // (lib/gemm.h) may keep each weight in the GEMM kernel's packed layout and reuse it. Set by
-  // silk fill / eval after loading the model; unfreezing drops the packed copies.
+  // (lib/compute/gemm.h) may keep each weight in the GEMM kernel's packed layout and reuse it. Set
+  // by silk fill / eval after loading the model; unfreezing drops the packed copies.
   void set_weights_frozen(bool frozen) {
     weights_frozen_ = frozen;
     if (!frozen) packed_weights_.clear();
   }
   bool weights_frozen() const { return weights_frozen_; }
-  // The packed copies, keyed by the GEMM layer (lib/gemm_cpu.cpp).
+  // The packed copies, keyed by the GEMM layer (lib/compute/gemm_cpu.cpp).
   std::map<std::string, Buffer>& packed_weights() const { return packed_weights_; }
 
   // A cached kernel from cl_kernels/<file> (see program_cache.h).

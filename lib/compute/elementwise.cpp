@@ -1,4 +1,4 @@
-#include "lib/elementwise.h"
+#include "lib/compute/elementwise.h"
 
 #include <string>
 

@@ -3,8 +3,8 @@
 // Element-wise ops on contiguous tensors (cl_kernels/elementwise.cl). Shapes must have the same
 // number of elements; outputs may alias inputs.
 
-#include "lib/device.h"
-#include "lib/tensor.h"
+#include "lib/compute/device.h"
+#include "lib/compute/tensor.h"
 
 namespace silk {
 

@@ -1,13 +1,13 @@
-#include "lib/gemm.h"
+#include "lib/compute/gemm.h"
 
 #include <algorithm>
 #include <cstdint>
 #include <cstdlib>
 #include <string>
 
-#include "lib/cache_folder.h"
-#include "lib/clblast_tuning.h"
-#include "lib/gemm_internal.h"
+#include "lib/compute/clblast_tuning.h"
+#include "lib/compute/gemm_internal.h"
+#include "lib/util/cache_folder.h"
 
 namespace silk {
 

@@ -4,10 +4,10 @@
 // whose last stride is 1; its row stride (strides[rank-2]) is the leading dimension, so a
 // column Slice of a wider matrix works without a copy. CLBlast errors throw silk::Error naming
 // the routine, the status and the shapes. The first call on a device applies the tuned CLBlast
-// parameters for it (lib/clblast_tuning.h, EnsureClblastTuning).
+// parameters for it (lib/compute/clblast_tuning.h, EnsureClblastTuning).
 
-#include "lib/device.h"
-#include "lib/tensor.h"
+#include "lib/compute/device.h"
+#include "lib/compute/tensor.h"
 
 namespace silk {
 

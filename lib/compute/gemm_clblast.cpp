@@ -1,12 +1,12 @@
-// The CLBlast backend of lib/gemm.h: GPUs (and any device, with --gemm clblast).
+// The CLBlast backend of lib/compute/gemm.h: GPUs (and any device, with --gemm clblast).
 
 #include <clblast.h>
 
 #include <string>
 #include <utility>
 
-#include "lib/clblast_tuning.h"
-#include "lib/gemm_internal.h"
+#include "lib/compute/clblast_tuning.h"
+#include "lib/compute/gemm_internal.h"
 
 namespace silk::gemm_internal {
 

@@ -1,4 +1,4 @@
-// The CPU-device backend of lib/gemm.h: silk's own register-blocked kernels
+// The CPU-device backend of lib/compute/gemm.h: silk's own register-blocked kernels
 // (cl_kernels/gemm_cpu.cl), for PoCL's pthread device and other CPU OpenCL drivers.
 //
 // One call is at most three launches: pack op(B) into NR-column panels (skipped when B is
@@ -12,7 +12,7 @@
 #include <climits>
 #include <string>
 
-#include "lib/gemm_internal.h"
+#include "lib/compute/gemm_internal.h"
 
 namespace silk::gemm_internal {
 

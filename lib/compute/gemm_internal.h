@@ -1,12 +1,12 @@
 #pragma once
 
-// What lib/gemm.cpp hands to a GEMM backend: one checked call (lib/gemm_clblast.cpp,
-// lib/gemm_cpu.cpp). Not part of the public interface.
+// What lib/compute/gemm.cpp hands to a GEMM backend: one checked call
+// (lib/compute/gemm_clblast.cpp, lib/compute/gemm_cpu.cpp). Not part of the public interface.
 
 #include <cstdint>
 #include <string>
 
-#include "lib/gemm.h"
+#include "lib/compute/gemm.h"
 
 namespace silk::gemm_internal {
 

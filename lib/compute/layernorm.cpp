@@ -1,8 +1,8 @@
-#include "lib/layernorm.h"
+#include "lib/compute/layernorm.h"
 
 #include <string>
 
-#include "lib/elementwise.h"
+#include "lib/compute/elementwise.h"
 
 namespace silk {
 

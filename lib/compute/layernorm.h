@@ -3,12 +3,12 @@
 // LayerNorm over the last dimension with gain and bias, as torch.nn.LayerNorm(d) (eps 1e-5,
 // biased variance). x, y (rows, d) (any leading shape), gain, bias (d). The forward saves each
 // row's mean and 1/sqrt(var + eps) in mean, rstd (rows) for the backward. API as in linear.h.
-// `layout` (lib/row_layout.h): kAuto = one work-item per row on CPU devices, one work-group per
-// row on GPUs; tests force either.
+// `layout` (lib/compute/row_layout.h): kAuto = one work-item per row on CPU devices, one work-group
+// per row on GPUs; tests force either.
 
-#include "lib/device.h"
-#include "lib/row_layout.h"
-#include "lib/tensor.h"
+#include "lib/compute/device.h"
+#include "lib/compute/row_layout.h"
+#include "lib/compute/tensor.h"
 
 namespace silk {
 

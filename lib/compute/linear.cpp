@@ -1,7 +1,7 @@
-#include "lib/linear.h"
+#include "lib/compute/linear.h"
 
-#include "lib/elementwise.h"
-#include "lib/gemm.h"
+#include "lib/compute/elementwise.h"
+#include "lib/compute/gemm.h"
 
 namespace silk {
 

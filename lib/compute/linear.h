@@ -10,8 +10,8 @@
 // gradients; with accumulate = true it adds into them instead (gradient of a value used twice,
 // or of a residual stream). A null dx skips the input gradient.
 
-#include "lib/device.h"
-#include "lib/tensor.h"
+#include "lib/compute/device.h"
+#include "lib/compute/tensor.h"
 
 namespace silk {
 

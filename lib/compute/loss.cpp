@@ -1,6 +1,6 @@
-#include "lib/loss.h"
+#include "lib/compute/loss.h"
 
-#include "lib/elementwise.h"
+#include "lib/compute/elementwise.h"
 
 namespace silk {
 

@@ -4,8 +4,8 @@
 // without weights. The mean (torch's L1Loss) is normaliser = numel; a 0/1 mask of the frames
 // that count with normaliser = the mask's sum gives the mean over those frames only.
 
-#include "lib/device.h"
-#include "lib/tensor.h"
+#include "lib/compute/device.h"
+#include "lib/compute/tensor.h"
 
 namespace silk {
 

@@ -1,4 +1,4 @@
-#include "lib/optimizer.h"
+#include "lib/compute/optimizer.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,4 +1,4 @@
-#include "lib/program_cache.h"
+#include "lib/compute/program_cache.h"
 
 #include <fcntl.h>
 #include <spawn.h>
@@ -20,9 +20,9 @@
 #include <utility>
 #include <vector>
 
-#include "dataio/atomic_file.h"
-#include "lib/cache_folder.h"
-#include "lib/kernel_sources.h"
+#include "lib/compute/kernel_sources.h"
+#include "lib/util/atomic_file.h"
+#include "lib/util/cache_folder.h"
 
 namespace silk::cl {
 

@@ -16,7 +16,7 @@
 #include <utility>
 #include <vector>
 
-#include "lib/cl_runtime.h"
+#include "lib/compute/cl_runtime.h"
 
 namespace silk::cl {
 

@@ -1,9 +1,9 @@
-#include "lib/row_layout.h"
+#include "lib/compute/row_layout.h"
 
 #include <algorithm>
 #include <cstdlib>
 
-#include "lib/kernel_sources.h"
+#include "lib/compute/kernel_sources.h"
 
 namespace silk {
 

@@ -13,7 +13,7 @@
 
 #include <string>
 
-#include "lib/device.h"
+#include "lib/compute/device.h"
 
 namespace silk {
 

@@ -1,4 +1,4 @@
-#include "lib/tensor.h"
+#include "lib/compute/tensor.h"
 
 #include <algorithm>
 #include <climits>

@@ -16,8 +16,8 @@
 #include <string>
 #include <vector>
 
-#include "lib/cl_runtime.h"
-#include "lib/device.h"
+#include "lib/compute/cl_runtime.h"
+#include "lib/compute/device.h"
 
 namespace silk {
 

@@ -13,8 +13,10 @@
 #include <string>
 #include <vector>
 
+#include "dataio/features.h"
 #include "dataio/rotation.h"
 #include "dataio/skeleton.h"
+#include "lib/windows/subjects.h"
 
 namespace silk {
 
@@ -62,24 +64,9 @@ struct BenchmarkSkeleton {
 GlobalClip ForwardKinematics(const BenchmarkSkeleton& skeleton, const LocalClip& local, int first,
                              int count);
 
-// The character's forward direction as a signed local axis of the root joint. LaFAN1: +Y.
-struct ForwardAxis {
-  int axis = 1;  // 0 = X, 1 = Y, 2 = Z
-  int sign = 1;  // +1 or -1
-};
-// "+Y", "-Z", "x", ... ; throws silk::Error otherwise.
-ForwardAxis ParseForwardAxis(const std::string& text);
-std::string FormatForwardAxis(const ForwardAxis& forward);
+// ForwardAxis, ParseForwardAxis, FormatForwardAxis: dataio/features.h.
 
 // --- Selection --------------------------------------------------------------------------
-
-// The N of a "subject<N>" token in a file name; tokens are separated by '_', '-', '.', ' ' or
-// the ends (walk1_subject5.bvh -> 5, aiming1_subject1_walk.bvh -> 1). -1 if there is none.
-int SubjectOfFileName(const std::string& file_name);
-
-// "1-4" -> {1,2,3,4}; "1,3,5" and "1-2,5" also work; sorted, unique. Throws silk::Error.
-std::vector<int> ParseSubjectList(const std::string& text);
-std::string FormatSubjectList(const std::vector<int>& subjects);  // {1,2,3,4} -> "1-4"
 
 // Every *.bvh directly in `folders` whose subject is in `subjects`, sorted by file name (then
 // by full path). Throws silk::Error if a folder cannot be read.

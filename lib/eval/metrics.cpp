@@ -1,10 +1,10 @@
-#include "dataio/metrics.h"
+#include "lib/eval/metrics.h"
 
 #include <algorithm>
 #include <cmath>
 #include <string>
 
-#include "dataio/error.h"
+#include "lib/util/error.h"
 
 namespace silk {
 

@@ -18,7 +18,7 @@
 #include <string>
 #include <vector>
 
-#include "dataio/lafan1.h"
+#include "lib/eval/lafan1.h"
 
 namespace silk {
 

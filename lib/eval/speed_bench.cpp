@@ -1,4 +1,4 @@
-#include "lib/bench.h"
+#include "lib/eval/speed_bench.h"
 
 #include <clblast.h>
 
@@ -11,11 +11,11 @@
 #include <sstream>
 #include <unordered_map>
 
-#include "dataio/error.h"
-#include "lib/clblast_tuning.h"
-#include "lib/gemm.h"
-#include "lib/loss.h"
-#include "lib/optimizer.h"
+#include "lib/compute/clblast_tuning.h"
+#include "lib/compute/gemm.h"
+#include "lib/compute/loss.h"
+#include "lib/compute/optimizer.h"
+#include "lib/util/error.h"
 
 namespace silk {
 

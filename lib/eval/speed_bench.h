@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "lib/silk_model.h"
+#include "lib/model/silk_model.h"
 
 namespace silk {
 
@@ -34,7 +34,7 @@ struct BenchOptions {
   // parameter of the kernel named.
   std::vector<std::string> clblast_overrides;
   // GEMM backends the gemm section measures every shape with ("cpu", "clblast"); the other
-  // sections use the runtime's backend (--gemm / SILK_GEMM / auto, lib/gemm.h).
+  // sections use the runtime's backend (--gemm / SILK_GEMM / auto, lib/compute/gemm.h).
   std::vector<std::string> gemm_backends = {"cpu", "clblast"};
 };
 
@@ -58,8 +58,8 @@ struct BenchResult {
   ModelConfig config;
   std::string device_name, platform_name;
   std::string gemm_backend;  // the backend of the forward/train/fill sections
-  // Where the CLBlast kernel parameters came from (ClblastTuning::Describe, lib/clblast_tuning.h),
-  // before any --clblast overrides.
+  // Where the CLBlast kernel parameters came from (ClblastTuning::Describe,
+  // lib/compute/clblast_tuning.h), before any --clblast overrides.
   std::string clblast_tuning;
   int64_t parameter_count = 0;
   std::vector<GemmMeasurement> gemms;

@@ -12,11 +12,10 @@
 #include <string>
 #include <vector>
 
-#include "dataio/fill.h"
-#include "dataio/metrics.h"
-#include "dataio/training_data.h"
-#include "lib/model_file.h"
-#include "lib/silk_model.h"
+#include "lib/model/model_file.h"
+#include "lib/model/silk_model.h"
+#include "lib/windows/gaps.h"
+#include "lib/windows/layout.h"
 
 namespace silk {
 
@@ -51,24 +50,5 @@ class Inbetweener {
   std::unique_ptr<SilkModel> model_;
   std::unique_ptr<Arena> arena_;
 };
-
-// A pose filler as a benchmark method (dataio/metrics.h): each window's frames become poses
-// (through FK with the benchmark's constant offsets, features of `rig`), the filler fills the
-// gap (all windows of a length in one call), and the prediction is scored as a user receives
-// it: reconstructed to local rotations and root position through analytic IK on `ik_chains`
-// of `skeleton` (the test files' skeleton), as `silk fill` writes a BVH.
-Method PoseFillerBenchmarkMethod(PoseFiller filler, const FeatureRig& rig, const Skeleton& skeleton,
-                                 const BenchmarkSkeleton& fk_skeleton,
-                                 const std::vector<IkChain>& ik_chains, const std::string& name);
-
-// Poses (PoseOfGlobal layout) of frames 0 .. frames-1 of a benchmark window.
-PoseMatrix BenchmarkWindowPoses(const BenchmarkSkeleton& fk_skeleton, const BenchmarkWindow& window,
-                                const FeatureRig& rig, int frames);
-
-// The model as a benchmark method: PoseFillerBenchmarkMethod of its filler, after checking
-// that `skeleton` suits the model.
-Method ModelBenchmarkMethod(std::shared_ptr<Inbetweener> model, const Skeleton& skeleton,
-                            const BenchmarkSkeleton& fk_skeleton,
-                            const std::vector<IkChain>& ik_chains, const std::string& name);
 
 }  // namespace silk

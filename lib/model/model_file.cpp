@@ -1,4 +1,4 @@
-#include "lib/model_file.h"
+#include "lib/model/model_file.h"
 
 #include <algorithm>
 #include <cinttypes>
@@ -7,8 +7,8 @@
 #include <cstring>
 #include <tuple>
 
-#include "dataio/atomic_file.h"
-#include "dataio/error.h"
+#include "lib/util/atomic_file.h"
+#include "lib/util/error.h"
 
 #if defined(__BYTE_ORDER__) && __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
 #error "model_file.cpp writes tensor bytes by memcpy: little-endian hosts only"

@@ -1,6 +1,6 @@
-#include "lib/model_io.h"
+#include "lib/model/model_io.h"
 
-#include "dataio/error.h"
+#include "lib/util/error.h"
 
 namespace silk {
 

@@ -6,9 +6,9 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-#include "dataio/training_data.h"
-#include "lib/model_file.h"
-#include "lib/silk_model.h"
+#include "lib/model/model_file.h"
+#include "lib/model/silk_model.h"
+#include "lib/windows/layout.h"
 
 namespace silk {
 

@@ -1,14 +1,14 @@
-#include "lib/silk_model.h"
+#include "lib/model/silk_model.h"
 
 #include <cmath>
 #include <random>
 
-#include "dataio/error.h"
-#include "dataio/training_data.h"
-#include "lib/activation.h"
-#include "lib/elementwise.h"
-#include "lib/layernorm.h"
-#include "lib/linear.h"
+#include "lib/compute/activation.h"
+#include "lib/compute/elementwise.h"
+#include "lib/compute/layernorm.h"
+#include "lib/compute/linear.h"
+#include "lib/util/error.h"
+#include "lib/windows/layout.h"
 
 namespace silk {
 

@@ -16,11 +16,11 @@
 #include <utility>
 #include <vector>
 
-#include "lib/attention.h"
-#include "lib/device.h"
-#include "lib/model_file.h"
-#include "lib/optimizer.h"
-#include "lib/tensor.h"
+#include "lib/compute/attention.h"
+#include "lib/compute/device.h"
+#include "lib/compute/optimizer.h"
+#include "lib/compute/tensor.h"
+#include "lib/model/model_file.h"
 
 namespace silk {
 

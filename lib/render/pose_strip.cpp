@@ -1,4 +1,4 @@
-#include "dataio/pose_strip.h"
+#include "lib/render/pose_strip.h"
 
 #include <algorithm>
 #include <cmath>
@@ -6,10 +6,10 @@
 #include <set>
 #include <sstream>
 
-#include "dataio/error.h"
 #include "dataio/features.h"
 #include "dataio/fk.h"
-#include "dataio/svg_plot.h"
+#include "lib/render/svg_plot.h"
+#include "lib/util/error.h"
 
 namespace silk {
 namespace {
@@ -39,8 +39,8 @@ Vec3 ViewAxis(const Motion& motion, const std::vector<int>& frames) {
   try {
     const FeatureRig rig = DetectFeatureRig(motion);
     for (int f : frames)
-      axis += GlobalPoseOf(motion, f).rotation[rig.pelvis].col(rig.forward_axis) *
-              static_cast<double>(rig.forward_sign);
+      axis += GlobalPoseOf(motion, f).rotation[rig.pelvis].col(rig.forward.axis) *
+              static_cast<double>(rig.forward.sign);
   } catch (const Error&) {
     axis = GlobalPoseOf(motion, frames.back()).position[0] -
            GlobalPoseOf(motion, frames.front()).position[0];

@@ -7,8 +7,8 @@
 #include <string>
 #include <vector>
 
-#include "dataio/fill.h"
 #include "dataio/skeleton.h"
+#include "lib/windows/gaps.h"
 
 namespace silk {
 

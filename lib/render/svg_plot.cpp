@@ -1,4 +1,4 @@
-#include "dataio/svg_plot.h"
+#include "lib/render/svg_plot.h"
 
 #include <sys/wait.h>
 #include <unistd.h>
@@ -12,8 +12,8 @@
 #include <limits>
 #include <sstream>
 
-#include "dataio/atomic_file.h"
-#include "dataio/error.h"
+#include "lib/util/atomic_file.h"
+#include "lib/util/error.h"
 
 namespace silk {
 

@@ -1,9 +1,9 @@
-#include "lib/distributed.h"
+#include "lib/train/distributed.h"
 
 #include <cstdio>
 #include <cstdlib>
 
-#include "dataio/error.h"
+#include "lib/util/error.h"
 
 #ifdef SILK_HAVE_MPI
 #define OMPI_SKIP_MPICXX 1  // the C API only

@@ -1,4 +1,4 @@
-#include "lib/trainer.h"
+#include "lib/train/trainer.h"
 
 #include <algorithm>
 #include <atomic>
@@ -14,13 +14,13 @@
 #include <sstream>
 #include <string_view>
 
-#include "dataio/atomic_file.h"
-#include "dataio/error.h"
-#include "lib/distributed.h"
-#include "lib/elementwise.h"
-#include "lib/loss.h"
-#include "lib/model_io.h"
-#include "lib/optimizer.h"
+#include "lib/compute/elementwise.h"
+#include "lib/compute/loss.h"
+#include "lib/compute/optimizer.h"
+#include "lib/model/model_io.h"
+#include "lib/train/distributed.h"
+#include "lib/util/atomic_file.h"
+#include "lib/util/error.h"
 
 namespace silk {
 

@@ -17,8 +17,8 @@
 #include <string>
 #include <vector>
 
-#include "dataio/training_data.h"
-#include "lib/silk_model.h"
+#include "lib/model/silk_model.h"
+#include "lib/train/corpus.h"
 
 namespace silk {
 
@@ -51,7 +51,7 @@ struct TrainResult {
 };
 
 // Throws silk::Error for bad input; with several ranks, set-up errors are reported by the lowest
-// failing rank and the other ranks throw OtherRankFailed (lib/distributed.h).
+// failing rank and the other ranks throw OtherRankFailed (lib/train/distributed.h).
 TrainResult Train(const TrainOptions& options);
 
 // The paths next to the model.

@@ -1,4 +1,4 @@
-#include "dataio/atomic_file.h"
+#include "lib/util/atomic_file.h"
 
 #include <dirent.h>
 #include <fcntl.h>
@@ -18,7 +18,7 @@
 #include <iterator>
 #include <sstream>
 
-#include "dataio/error.h"
+#include "lib/util/error.h"
 
 namespace silk {
 

@@ -1,4 +1,4 @@
-#include "lib/cache_folder.h"
+#include "lib/util/cache_folder.h"
 
 #include <cstdlib>
 

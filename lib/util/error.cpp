@@ -1,4 +1,4 @@
-#include "dataio/error.h"
+#include "lib/util/error.h"
 
 namespace silk {
 

@@ -1,14 +1,14 @@
-#include "dataio/fill.h"
+#include "lib/windows/gaps.h"
 
 #include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <string>
 
-#include "dataio/error.h"
 #include "dataio/fk.h"
 #include "dataio/reconstruct.h"
 #include "dataio/rotation.h"
+#include "lib/util/error.h"
 
 namespace silk {
 

@@ -9,7 +9,7 @@
 #include <cstdlib>
 #include <string>
 
-#include "dataio/error.h"
+#include "lib/util/error.h"
 
 namespace silk::fuzz {
 

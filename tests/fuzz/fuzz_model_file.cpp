@@ -2,7 +2,7 @@
 // so checksums do not stop mutated files). Any bytes either load or throw silk::Error; a
 // loaded model's container writes back to bytes that load the same.
 
-#include "lib/model_file.h"
+#include "lib/model/model_file.h"
 #include "tests/fuzz/fuzz_check.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {

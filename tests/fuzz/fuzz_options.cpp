@@ -8,12 +8,12 @@
 #include <string>
 #include <vector>
 
-#include "dataio/error.h"
 #include "dataio/feature_stream.h"
-#include "dataio/fill.h"
 #include "dataio/ik.h"
-#include "dataio/lafan1.h"
-#include "dataio/training_data.h"
+#include "lib/util/error.h"
+#include "lib/windows/gaps.h"
+#include "lib/windows/layout.h"
+#include "lib/windows/subjects.h"
 #include "tests/fuzz/fuzz_check.h"
 
 namespace {
@@ -65,8 +65,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
         break;
       case 3: {
         silk::FeatureRig rig;
-        silk::ParseForwardAxis(text, &rig);
-        silk::fuzz::Check(rig.forward_axis >= 0 && rig.forward_axis <= 2, text);
+        rig.forward = silk::ParseForwardAxis(text);
+        silk::fuzz::Check(rig.forward.axis >= 0 && rig.forward.axis <= 2, text);
         break;
       }
       case 4:

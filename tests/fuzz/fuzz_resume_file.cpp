@@ -1,7 +1,7 @@
 // libFuzzer target: the resume-file reader (checksums skipped as in fuzz_model_file). Any bytes
 // either load or throw silk::Error; a loaded file writes back to bytes that load the same.
 
-#include "lib/model_file.h"
+#include "lib/model/model_file.h"
 #include "tests/fuzz/fuzz_check.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {

@@ -8,10 +8,10 @@
 #include <string>
 
 #include "dataio/bvh.h"
-#include "dataio/error.h"
 #include "dataio/feature_stream.h"
 #include "dataio/features.h"
-#include "lib/model_file.h"
+#include "lib/model/model_file.h"
+#include "lib/util/error.h"
 
 namespace fs = std::filesystem;
 

@@ -1,5 +1,5 @@
 # Writes OUT: a C++ file defining silk::kShippedTuningText, the text of the tuning file IN
-# (lib/tuning/pocl-x86_64.json), so the library needs no data file at run time.
+# (lib/compute/tuning/pocl-x86_64.json), so the library needs no data file at run time.
 file(READ ${IN} text)
 get_filename_component(name ${IN} NAME)
 string(LENGTH "${text}" len)
