@@ -19,6 +19,7 @@
 #include "lib/fill/inbetweener.h"
 #include "lib/util/atomic_file.h"
 #include "lib/util/error.h"
+#include "lib/util/text.h"
 #include "lib/windows/gaps.h"
 
 namespace silk::cli {
@@ -39,16 +40,6 @@ std::string DefaultModelPath() {
 PoseFiller ModelFiller(Inbetweener& model, const Skeleton& skeleton, const FeatureRig& rig) {
   model.CheckInput(skeleton, rig);
   return model.Filler();
-}
-
-std::string Lower(std::string s) {
-  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return s;
-}
-
-bool EndsWith(const std::string& s, const std::string& suffix) {
-  return s.size() >= suffix.size() &&
-         s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
 
 Format ParseFormat(const std::string& text) {

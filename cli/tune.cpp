@@ -26,6 +26,7 @@
 #include "lib/model/silk_model.h"
 #include "lib/util/atomic_file.h"
 #include "lib/util/error.h"
+#include "lib/util/text.h"
 
 namespace silk::cli {
 
@@ -45,16 +46,6 @@ struct TunerBest {
   int configurations = 0;  // rows that ran and matched the reference
   bool finished = false;   // the tuner exited by itself before the deadline
 };
-
-std::string FindOnPath(const std::string& program) {
-  std::stringstream path(std::getenv("PATH") ? std::getenv("PATH") : "/usr/bin:/bin");
-  std::string folder;
-  while (std::getline(path, folder, ':')) {
-    const std::string candidate = (folder.empty() ? "." : folder) + "/" + program;
-    if (access(candidate.c_str(), X_OK) == 0) return candidate;
-  }
-  return "";
-}
 
 std::vector<std::string> SplitWords(const std::string& text) {
   std::stringstream in(text);

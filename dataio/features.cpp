@@ -6,20 +6,13 @@
 #include <string>
 
 #include "lib/util/error.h"
+#include "lib/util/text.h"
 
 namespace silk {
 
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-
-// Lower-case name with any namespace prefix ("mixamorig:", "Character1_") left on; the
-// callers compare against both the full and the prefix-stripped form.
-std::string Lower(const std::string& s) {
-  std::string out = s;
-  for (char& c : out) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return out;
-}
 
 std::string StripNamespace(const std::string& lower_name) {
   size_t colon = lower_name.rfind(':');
@@ -91,26 +84,6 @@ Mat3 YawRotation(double cos_theta, double sin_theta) {
   Mat3 r;
   r << cos_theta, 0.0, sin_theta, 0.0, 1.0, 0.0, -sin_theta, 0.0, cos_theta;
   return r;
-}
-
-double WrapPi(double a) {
-  double w = std::fmod(a + kPi, 2.0 * kPi);
-  if (w <= 0.0) w += 2.0 * kPi;
-  return w - kPi;  // in (-π, π]
-}
-
-struct Trajectory {
-  Vec3 origin;  // (x, 0, z)
-  Mat3 yaw;     // R_y(θ)
-  double theta;
-};
-
-Trajectory TrajectoryOfPose(const double* pose) {
-  Trajectory t;
-  t.origin = Vec3(pose[0], 0.0, pose[1]);
-  t.theta = std::atan2(pose[3], pose[2]);
-  t.yaw = YawRotation(std::cos(t.theta), std::sin(t.theta));
-  return t;
 }
 
 }  // namespace
@@ -214,7 +187,7 @@ PoseMatrix PosesOf(const Motion& motion, const FeatureRig& rig) {
 }
 
 GlobalPose GlobalPoseOfFeatures(const double* pose, int joints) {
-  const Trajectory t = TrajectoryOfPose(pose);
+  const GroundFrame t = GroundFrame::OfPose(pose);
   GlobalPose global;
   global.rotation.resize(joints);
   global.position.resize(joints);
@@ -230,8 +203,8 @@ GlobalPose GlobalPoseOfFeatures(const double* pose, int joints) {
 
 void VelocityOf(const double* pose_a, const double* pose_b, int joints, double fps,
                 double* velocity_out) {
-  const Trajectory a = TrajectoryOfPose(pose_a);
-  const Trajectory b = TrajectoryOfPose(pose_b);
+  const GroundFrame a = GroundFrame::OfPose(pose_a);
+  const GroundFrame b = GroundFrame::OfPose(pose_b);
   const Mat3 inverse_yaw_a = a.yaw.transpose();
   Vec3 root_velocity = inverse_yaw_a * (b.origin - a.origin) * fps;
   velocity_out[0] = root_velocity.x();
@@ -260,10 +233,24 @@ void VelocityOf(const double* pose_a, const double* pose_b, int joints, double f
   }
 }
 
+double WrapPi(double a) {
+  double w = std::fmod(a + kPi, 2.0 * kPi);
+  if (w <= 0.0) w += 2.0 * kPi;
+  return w - kPi;  // in (-π, π]
+}
+
+GroundFrame GroundFrame::OfPose(const double* pose) {
+  GroundFrame frame;
+  frame.origin = Vec3(pose[0], 0.0, pose[1]);
+  frame.theta = std::atan2(pose[3], pose[2]);
+  frame.yaw = YawRotation(std::cos(frame.theta), std::sin(frame.theta));
+  return frame;
+}
+
 void CanonicalisePoses(double* poses, int frames, int joints, int anchor) {
   if (anchor < 0 || anchor >= frames) throw Error("features: canonicalisation anchor out of range");
   const int stride = PoseSize(joints);
-  const Trajectory ref = TrajectoryOfPose(poses + static_cast<size_t>(anchor) * stride);
+  const GroundFrame ref = GroundFrame::OfPose(poses + static_cast<size_t>(anchor) * stride);
   const Mat3 inverse_yaw = ref.yaw.transpose();
   for (int f = 0; f < frames; ++f) {
     double* pose = poses + static_cast<size_t>(f) * stride;
@@ -271,6 +258,20 @@ void CanonicalisePoses(double* poses, int frames, int joints, int anchor) {
     double theta = WrapPi(std::atan2(pose[3], pose[2]) - ref.theta);
     pose[0] = r.x();
     pose[1] = r.z();
+    pose[2] = std::cos(theta);
+    pose[3] = std::sin(theta);
+  }
+}
+
+void WorldOfCanonicalPoses(double* poses, int frames, int joints, const double* anchor_pose) {
+  const int stride = PoseSize(joints);
+  const GroundFrame anchor = GroundFrame::OfPose(anchor_pose);
+  for (int f = 0; f < frames; ++f) {
+    double* pose = poses + static_cast<size_t>(f) * stride;
+    const Vec3 world = anchor.ToWorld(Vec3(pose[0], 0.0, pose[1]));
+    const double theta = WrapPi(std::atan2(pose[3], pose[2]) + anchor.theta);
+    pose[0] = world.x();
+    pose[1] = world.z();
     pose[2] = std::cos(theta);
     pose[3] = std::sin(theta);
   }

@@ -71,8 +71,22 @@ GlobalPose GlobalPoseOfFeatures(const double* pose, int joints);
 void VelocityOf(const double* pose_a, const double* pose_b, int joints, double fps,
                 double* velocity_out);
 
+// The ground-plane frame a pose's trajectory (x, z, cos θ, sin θ) defines: the one definition
+// of the root-space transform, world = origin + R_y(θ) local, R_y(θ) (1,0,0) = (cos θ, 0, -sin θ).
+struct GroundFrame {
+  Vec3 origin;  // (x, 0, z)
+  Mat3 yaw;     // R_y(θ)
+  double theta = 0;
+  static GroundFrame OfPose(const double* pose);
+  Vec3 ToWorld(const Vec3& local) const { return yaw * local + origin; }
+};
+double WrapPi(double angle);  // into (-π, π]
+
 // Moves and turns a run of poses rigidly about the world Y axis so that pose `anchor` has its
 // trajectory at the origin facing +X (only the 4 trajectory values change).
 void CanonicalisePoses(double* poses, int frames, int joints, int anchor);
+// The inverse: poses expressed in the ground frame of `anchor_pose` (a world pose) back to
+// the world (only the 4 trajectory values change).
+void WorldOfCanonicalPoses(double* poses, int frames, int joints, const double* anchor_pose);
 
 }  // namespace silk

@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "lib/util/error.h"
+#include "lib/util/text.h"
 
 namespace silk {
 
@@ -72,12 +73,6 @@ void AddLimbs(const Skeleton& skeleton, const std::vector<LimbNames>& limbs,
       }
     }
   }
-}
-
-std::string Trim(const std::string& s) {
-  size_t b = s.find_first_not_of(" \t");
-  size_t e = s.find_last_not_of(" \t");
-  return b == std::string::npos ? std::string() : s.substr(b, e - b + 1);
 }
 
 bool InSubtree(const Skeleton& skeleton, int joint, int ancestor) {

@@ -5,6 +5,7 @@
 #include <cstdlib>
 
 #include "lib/compute/program_cache.h"
+#include "lib/util/text.h"
 
 #if defined(__SSE2__)
 #include <pmmintrin.h>
@@ -14,12 +15,6 @@
 namespace silk::cl {
 
 namespace {
-
-std::string Lower(std::string text) {
-  std::transform(text.begin(), text.end(), text.begin(),
-                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  return text;
-}
 
 std::string TypeName(cl_device_type type) {
   if (type & CL_DEVICE_TYPE_GPU) return "GPU";

@@ -16,6 +16,7 @@
 #include "dataio/features.h"
 #include "dataio/rotation.h"
 #include "dataio/skeleton.h"
+#include "lib/windows/layout.h"
 #include "lib/windows/subjects.h"
 
 namespace silk {
@@ -154,7 +155,7 @@ struct BenchmarkOptions {
   int test_offset = 40;
   int stats_window = 50;
   int stats_offset = 20;
-  int context = 10;  // frames 0..context-1 are given; facing at frame context-1
+  int context = kContextFrames;  // frames 0..context-1 are given; facing at frame context-1
   ForwardAxis forward;
   // Instead of `forward`, use DetectFeatureRig (dataio/features.h) on the first training file;
   // an error if the detected pelvis is not the root joint.
@@ -167,7 +168,7 @@ struct Benchmark {
   std::vector<std::string> test_files;
   BenchmarkStats stats;
   std::vector<BenchmarkWindow> windows;  // test windows, files sorted by name, then by start
-  int context = 10;
+  int context = kContextFrames;
   ForwardAxis forward;  // the one used (detected or given)
 };
 

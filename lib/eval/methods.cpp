@@ -34,7 +34,7 @@ Method PoseFillerBenchmarkMethod(PoseFiller filler, const FeatureRig& rig, const
                              std::vector<LocalClip>* predictions) {
     if (windows.empty()) return;
     const int joints = skeleton.joint_count();
-    const int context = kFillContextFrames;
+    const int context = kContextFrames;
     // Frames 0 .. context + n + 1: the frame after the target feeds the target's velocity.
     const int used = std::min(context + n + 2, windows[0]->local.frame_count);
     std::vector<GapWindow> gap_windows;

@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "lib/eval/lafan1.h"
+#include "lib/windows/layout.h"
 
 namespace silk {
 
@@ -32,10 +33,10 @@ struct Method {
 };
 
 // Every transition frame = the last context frame (local rotations and root position).
-Method ZeroVelocityMethod(int context = 10);
+Method ZeroVelocityMethod(int context = kContextFrames);
 // Root LERP and per-joint local SLERP (root included) between the last context frame and the
 // target, weights k / (n + 1), k = 1..n.
-Method InterpolationMethod(int context = 10);
+Method InterpolationMethod(int context = kContextFrames);
 
 // Weights k / (n + 1), k = 1..n.
 std::vector<double> InterpolationWeights(int n);

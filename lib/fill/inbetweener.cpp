@@ -66,7 +66,7 @@ void Inbetweener::Predict(const std::vector<GapWindow>& windows,
   for (const auto& [frames, members] : by_length) {
     for (size_t begin = 0; begin < members.size(); begin += max_batch_) {
       const size_t count = std::min(members.size() - begin, static_cast<size_t>(max_batch_));
-      const int missing = frames - kFillContextFrames - 1;
+      const int missing = frames - kContextFrames - 1;
       std::vector<float> input(count * frames * config.d_in, 0.0f);
       for (size_t k = 0; k < count; ++k) {
         const GapWindow& w = windows[members[begin + k]];
@@ -77,7 +77,7 @@ void Inbetweener::Predict(const std::vector<GapWindow>& windows,
           throw Error(path_ + ": the model's skeleton has " + std::to_string(parents_.size()) +
                       " joints, the input " + std::to_string(w.joints));
         for (int t = 0; local && t < frames; ++t)
-          if (t < kFillContextFrames || t >= kFillContextFrames + missing)
+          if (t < kContextFrames || t >= kContextFrames + missing)
             LocalPoseOfRootPose(poses.row(t).data(), parents_, poses.row(t).data());
         auto put = [&](int t, const double* raw) {
           float* row = input.data() + (k * frames + t) * config.d_in;
@@ -86,7 +86,7 @@ void Inbetweener::Predict(const std::vector<GapWindow>& windows,
         };
         std::vector<double> raw(config.d_in);
         for (int t = 0; t < frames; ++t) {
-          if (t >= kFillContextFrames && t < kFillContextFrames + missing) continue;
+          if (t >= kContextFrames && t < kContextFrames + missing) continue;
           for (int c = 0; c < config.d_in; ++c)
             raw[c] = c < pose_size ? poses(t, c) : w.velocities(t, c - pose_size);
           put(t, raw.data());
@@ -96,7 +96,7 @@ void Inbetweener::Predict(const std::vector<GapWindow>& windows,
               SlerpMissingInputs(poses.row(w.anchor_row()).data(), poses.row(w.target_row()).data(),
                                  parents_, missing, w.fps, options_);
           for (int m = 0; m < missing; ++m)
-            put(kFillContextFrames + m, filled.data() + static_cast<size_t>(m) * config.d_in);
+            put(kContextFrames + m, filled.data() + static_cast<size_t>(m) * config.d_in);
         }  // else the missing rows stay zero in normalised space
       }
       arena_->Reset();
@@ -110,7 +110,7 @@ void Inbetweener::Predict(const std::vector<GapWindow>& windows,
         // With --velocity full the output row is [pose, velocity]: only the pose is used.
         PoseMatrix rows(missing, pose_size);
         for (int m = 0; m < missing; ++m) {
-          const float* y = output.data() + (k * frames + kFillContextFrames + m) * config.d_out;
+          const float* y = output.data() + (k * frames + kContextFrames + m) * config.d_out;
           for (int c = 0; c < pose_size; ++c)
             rows(m, c) = y[c] * norm_.output_std[c] + norm_.output_mean[c];
         }

@@ -14,17 +14,11 @@
 
 #include "lib/util/atomic_file.h"
 #include "lib/util/error.h"
+#include "lib/util/text.h"
 
 namespace silk {
 
 namespace {
-
-std::string Trim(const std::string& text) {
-  size_t begin = text.find_first_not_of(" \t\r");
-  if (begin == std::string::npos) return "";
-  size_t end = text.find_last_not_of(" \t\r");
-  return text.substr(begin, end - begin + 1);
-}
 
 std::vector<std::string> SplitCells(const std::string& line) {
   std::vector<std::string> cells;
@@ -74,30 +68,6 @@ std::string SvgNumber(double value) {
 
 namespace {
 
-bool EndsWith(const std::string& text, const std::string& suffix) {
-  if (text.size() < suffix.size()) return false;
-  std::string tail = text.substr(text.size() - suffix.size());
-  for (char& c : tail) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return tail == suffix;
-}
-
-// The full path of `program` on the PATH, or "" when it is not there.
-std::string FindOnPath(const std::string& program) {
-  const char* path = std::getenv("PATH");
-  if (path == nullptr) return "";
-  const std::string folders = path;
-  size_t begin = 0;
-  while (begin <= folders.size()) {
-    size_t end = folders.find(':', begin);
-    if (end == std::string::npos) end = folders.size();
-    const std::string folder = end > begin ? folders.substr(begin, end - begin) : ".";
-    const std::string candidate = folder + "/" + program;
-    if (access(candidate.c_str(), X_OK) == 0) return candidate;
-    begin = end + 1;
-  }
-  return "";
-}
-
 std::string ShellQuoted(const std::string& text) {
   std::string out = "'";
   for (char c : text) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
@@ -107,7 +77,7 @@ std::string ShellQuoted(const std::string& text) {
 }  // namespace
 
 void CheckImagePath(const std::string& path) {
-  if (path != "-" && !EndsWith(path, ".png") && !EndsWith(path, ".svg"))
+  if (path != "-" && !EndsWith(Lower(path), ".png") && !EndsWith(Lower(path), ".svg"))
     throw Error(path + ": unknown image format; name the output .svg or .png");
 }
 
@@ -143,7 +113,7 @@ std::string SvgToPng(const std::string& svg) {
 
 void WriteImageFile(const std::string& path, const std::string& svg) {
   CheckImagePath(path);
-  WriteFileAtomically(path, EndsWith(path, ".png") ? SvgToPng(svg) : svg);
+  WriteFileAtomically(path, EndsWith(Lower(path), ".png") ? SvgToPng(svg) : svg);
 }
 
 namespace {

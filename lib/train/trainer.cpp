@@ -91,12 +91,8 @@ double MissingFramePositionError(const std::vector<float>& predicted, const Batc
       const int i = 4 + 3 * j + k;
       pose[4 + k] = normalised[i] * norm.output_std[i] + norm.output_mean[i];
     }
-    const double angle = std::atan2(pose[3], pose[2]);
-    const double c = std::cos(angle), s = std::sin(angle);
-    // R_y(θ) p + (x, 0, z), with R_y(θ) (1,0,0) = (cos θ, 0, -sin θ).
-    out[0] = c * pose[4] + s * pose[6] + pose[0];
-    out[1] = pose[5];
-    out[2] = -s * pose[4] + c * pose[6] + pose[1];
+    const Vec3 p = GroundFrame::OfPose(pose).ToWorld(Vec3(pose[4], pose[5], pose[6]));
+    for (int k = 0; k < 3; ++k) out[k] = p[k];
   };
   for (int b = 0; b < batch.batch; ++b) {
     for (int t = kContextFrames; t < kContextFrames + batch.missing; ++t) {

@@ -14,14 +14,6 @@ namespace silk {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-
-double WrapPi(double a) {
-  double w = std::fmod(a + kPi, 2.0 * kPi);
-  if (w <= 0.0) w += 2.0 * kPi;
-  return w - kPi;  // in (-π, π]
-}
-
 bool ParseFrameNumber(const std::string& text, int* value) {
   if (text.empty() || text.size() > 9) return false;
   const char* end = text.data() + text.size();
@@ -51,11 +43,11 @@ GapWindow MakeWindow(const Gap& gap, int frame_count, int joints, double fps,
   window.gap = gap;
   window.joints = joints;
   window.fps = fps;
-  const int rows = gap.b - gap.a + kFillContextFrames;
-  const int first = gap.a - (kFillContextFrames - 1);
+  const int rows = gap.b - gap.a + kContextFrames;
+  const int first = gap.a - (kContextFrames - 1);
   window.poses = PoseMatrix::Zero(rows, pose_size);
   window.velocities = PoseMatrix::Zero(rows, pose_size);
-  for (int r = 0; r < kFillContextFrames; ++r) window.poses.row(r) = pose_of_frame(first + r);
+  for (int r = 0; r < kContextFrames; ++r) window.poses.row(r) = pose_of_frame(first + r);
   window.poses.row(rows - 1) = pose_of_frame(gap.b);
   // Context velocities: (t-1, t), or (t, t+1) for the first row when t-1 is not available.
   const int before = first - 1;
@@ -67,7 +59,7 @@ GapWindow MakeWindow(const Gap& gap, int frame_count, int joints, double fps,
     VelocityOf(window.poses.row(0).data(), window.poses.row(1).data(), joints, fps,
                window.velocities.row(0).data());
   }
-  for (int r = 1; r < kFillContextFrames; ++r) {
+  for (int r = 1; r < kContextFrames; ++r) {
     VelocityOf(window.poses.row(r - 1).data(), window.poses.row(r).data(), joints, fps,
                window.velocities.row(r).data());
   }
@@ -102,8 +94,8 @@ std::vector<Gap> ValidateGaps(std::vector<Gap> gaps, int frame_count) {
       throw Error("gap " + GapName(gap) + " is empty: B must be at least A+2 (frames A+1..B-1 " +
                   "are generated)");
     }
-    if (gap.a < kFillContextFrames - 1) {
-      throw Error("gap " + GapName(gap) + " needs " + std::to_string(kFillContextFrames) +
+    if (gap.a < kContextFrames - 1) {
+      throw Error("gap " + GapName(gap) + " needs " + std::to_string(kContextFrames) +
                   " context frames before frame " + std::to_string(gap.a) + ", the clip has only " +
                   std::to_string(gap.a + 1));
     }
@@ -122,12 +114,12 @@ std::vector<Gap> ValidateGaps(std::vector<Gap> gaps, int frame_count) {
       throw Error("gaps " + GapName(earlier) + " and " + GapName(later) +
                   " overlap: each gap must be a separate run of frames");
     }
-    const int first_context = later.a - (kFillContextFrames - 1);
+    const int first_context = later.a - (kContextFrames - 1);
     if (first_context < earlier.b) {
       throw Error("gap " + GapName(later) + " needs its context " +
                   FrameRange(first_context, later.a) + " outside gap " + GapName(earlier) +
                   " (which generates " + FrameRange(earlier.a + 1, earlier.b - 1) +
-                  "): start it at frame " + std::to_string(earlier.b + kFillContextFrames - 1) +
+                  "): start it at frame " + std::to_string(earlier.b + kContextFrames - 1) +
                   " or later");
     }
   }
@@ -169,26 +161,13 @@ PoseMatrix CanonicalWindowPoses(const GapWindow& window) {
   PoseMatrix poses = window.poses;
   CanonicalisePoses(poses.data(), static_cast<int>(poses.rows()), window.joints,
                     window.anchor_row());
-  for (int r = kFillContextFrames; r < window.target_row(); ++r) poses.row(r).setZero();
+  for (int r = kContextFrames; r < window.target_row(); ++r) poses.row(r).setZero();
   return poses;
 }
 
 void WorldOfCanonical(const GapWindow& window, PoseMatrix* poses) {
-  const auto anchor = window.poses.row(window.anchor_row());
-  const double theta0 = std::atan2(anchor[3], anchor[2]);
-  const double c = std::cos(theta0);
-  const double s = std::sin(theta0);
-  for (Eigen::Index r = 0; r < poses->rows(); ++r) {
-    double* pose = poses->row(r).data();
-    // World = origin + R_y(θ0) (x, 0, z), R_y(θ) = [[c, 0, s], [0, 1, 0], [-s, 0, c]].
-    const double x = pose[0];
-    const double z = pose[1];
-    const double theta = WrapPi(std::atan2(pose[3], pose[2]) + theta0);
-    pose[0] = anchor[0] + c * x + s * z;
-    pose[1] = anchor[1] - s * x + c * z;
-    pose[2] = std::cos(theta);
-    pose[3] = std::sin(theta);
-  }
+  WorldOfCanonicalPoses(poses->data(), static_cast<int>(poses->rows()), window.joints,
+                        window.poses.row(window.anchor_row()).data());
 }
 
 PoseMatrix InterpolatePoses(const double* pose_a, const double* pose_b, int joints, int missing) {

@@ -12,11 +12,9 @@
 #include "dataio/features.h"
 #include "dataio/ik.h"
 #include "dataio/skeleton.h"
+#include "lib/windows/layout.h"
 
 namespace silk {
-
-// Context frames before a gap, the last of which is the start keyframe (design: C = 10).
-constexpr int kFillContextFrames = 10;
 
 // A gap: frames a+1 .. b-1 are generated from frames a-9 .. a and the keyframe b.
 struct Gap {
@@ -58,7 +56,7 @@ struct GapWindow {
   Eigen::RowVectorXd before_context;
   Eigen::RowVectorXd after_target;
 
-  int anchor_row() const { return kFillContextFrames - 1; }  // the start keyframe a
+  int anchor_row() const { return kContextFrames - 1; }  // the start keyframe a
   int target_row() const { return static_cast<int>(poses.rows()) - 1; }
 };
 
