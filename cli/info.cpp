@@ -146,28 +146,22 @@ int PrintModel(const std::string& path, bool as_json) {
   for (const json& joint : m.skeleton.value("joints", json::array()))
     joints.push_back(joint.value("name", std::string("?")));
   if (as_json) {
-    std::cout << json({{"file", path},
-                       {"format", "silk model"},
-                       {"preset", m.preset},
-                       {"d_model", m.d_model},
-                       {"layers", m.layers},
-                       {"heads", m.heads},
-                       {"d_ff", m.d_ff},
-                       {"d_in", m.d_in},
-                       {"d_out", m.d_out},
-                       {"parameters", parameters},
-                       {"training_step", m.training_step},
-                       {"training_options", m.training_options},
-                       {"feature_layout", m.feature_layout},
-                       {"joints", joints}})
-                     .dump(2)
-              << "\n";
+    json out = {{"file", path},
+                {"format", "silk model"},
+                {"parameters", parameters},
+                {"training_step", m.training_step},
+                {"training_options", m.training_options},
+                {"feature_layout", m.feature_layout},
+                {"joints", joints}};
+    out.update(ModelConfigJson(m.config));  // preset, d_model, layers, heads, d_ff, d_in, d_out
+    std::cout << out.dump(2) << "\n";
     return 0;
   }
   std::cout << path << ": silk model (safetensors)\n"
-            << "  preset " << m.preset << ": d_model " << m.d_model << ", " << m.layers
-            << " layers, " << m.heads << " heads, d_ff " << m.d_ff << "; " << parameters
-            << " parameters; input " << m.d_in << ", output " << m.d_out << "\n"
+            << "  preset " << m.config.preset << ": d_model " << m.config.d_model << ", "
+            << m.config.layers << " layers, " << m.config.heads << " heads, d_ff " << m.config.d_ff
+            << "; " << parameters << " parameters; input " << m.config.d_in << ", output "
+            << m.config.d_out << "\n"
             << "  trained " << m.training_step << " steps; options " << m.training_options.dump()
             << "\n"
             << "  skeleton: " << joints.size() << " joints ("

@@ -200,7 +200,7 @@ TEST(SilkModel, ModelFileRoundTripGivesIdenticalOutputsAndDamageIsRefused) {
 
   const ModelFile loaded = LoadModelFile(path);
   EXPECT_EQ(loaded.meta.training_step, 123);
-  EXPECT_EQ(loaded.meta.preset, "tiny");
+  EXPECT_EQ(loaded.meta.config.preset, "tiny");
   SilkModel b(Rt(), ConfigOf(loaded.meta));
   b.ImportWeights(loaded.tensors);
   EXPECT_EQ(NormalisationOf(loaded).output_std, norm.output_std);

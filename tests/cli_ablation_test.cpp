@@ -80,8 +80,8 @@ TEST(CliAblation, FillSlerp) {
   ASSERT_FALSE(model.empty());
   const ModelFile file = LoadModelFile(model);
   EXPECT_EQ(file.meta.feature_layout.at("fill"), "slerp");
-  EXPECT_EQ(file.meta.d_in, 404);
-  EXPECT_EQ(file.meta.d_out, 202);
+  EXPECT_EQ(file.meta.config.d_in, 404);
+  EXPECT_EQ(file.meta.config.d_out, 202);
   ExpectFillChangesOnlyTheGaps(model);
 }
 
@@ -90,8 +90,8 @@ TEST(CliAblation, VelocityFull) {
   ASSERT_FALSE(model.empty());
   const ModelFile file = LoadModelFile(model);
   EXPECT_EQ(file.meta.feature_layout.at("velocity"), "full");
-  EXPECT_EQ(file.meta.d_in, 404);
-  EXPECT_EQ(file.meta.d_out, 404);
+  EXPECT_EQ(file.meta.config.d_in, 404);
+  EXPECT_EQ(file.meta.config.d_out, 404);
   EXPECT_EQ(file.tensors.at("out.weight").shape, (std::vector<int64_t>{404, 64}));
   EXPECT_EQ(file.tensors.at(kNormOutputStd).shape, (std::vector<int64_t>{404}));
   ExpectFillChangesOnlyTheGaps(model);

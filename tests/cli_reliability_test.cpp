@@ -326,7 +326,7 @@ TEST(CliReliability, ErrorLinesEscapeNewlinesInUserText) {  // D7
 TEST(CliReliability, ModelWithImplausibleLayerCountFailsBeforeAllocating) {  // D8
   const fs::path dir = Fresh("layers");
   ModelFile model = LoadModelFile(kModel);
-  model.meta.layers = 1000000;
+  model.meta.config.layers = 1000000;
   SaveModelFile((dir / "liar.safetensors").string(), model);  // valid checksums
   const auto start = std::chrono::steady_clock::now();
   // Before the fix: 5 GB allocated, then std::bad_alloc.

@@ -154,7 +154,7 @@ TEST(CliTrain, TinyModelLossAndValidationLossFall) {
   // The model file is loadable and records the run.
   const ModelFile file = LoadModelFile(model);
   EXPECT_EQ(file.meta.training_step, 300);
-  EXPECT_EQ(file.meta.preset, "tiny");
+  EXPECT_EQ(file.meta.config.preset, "tiny");
   EXPECT_EQ(file.meta.training_options.at("validation_takes"),
             nlohmann::json::array({"push1_subject2"}));
   EXPECT_NE(r.err.find("step 300/300"), std::string::npos) << r.err;

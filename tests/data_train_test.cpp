@@ -58,11 +58,11 @@ TEST(Train, ResultMatchesTheLogAndTheModelFile) {
 
   const ModelFile model = LoadModelFile(o.out);
   EXPECT_EQ(model.meta.training_step, 12);
-  EXPECT_EQ(model.meta.d_model, 64);
+  EXPECT_EQ(model.meta.config.d_model, 64);
   EXPECT_EQ(model.meta.training_options.at("batch"), 8);
   // The normalisation stored is the one trained with: float32 values, std > 0.
   const HostTensor& std_in = model.tensors.at(kNormInputStd);
-  EXPECT_EQ(std_in.element_count(), model.meta.d_in);
+  EXPECT_EQ(std_in.element_count(), model.meta.config.d_in);
   for (float v : std_in.data) EXPECT_GT(v, 0);
   const ResumeFile resume = LoadResumeFile(ResumePathOf(o.out));
   EXPECT_EQ(resume.step, 12);

@@ -28,13 +28,13 @@ json TwoJointSkeleton() {
 
 ModelFile SampleModel() {
   ModelFile model;
-  model.meta.preset = "tiny";
-  model.meta.d_model = 4;
-  model.meta.layers = 1;
-  model.meta.heads = 2;
-  model.meta.d_ff = 8;
-  model.meta.d_in = 3;
-  model.meta.d_out = 2;
+  model.meta.config.preset = "tiny";
+  model.meta.config.d_model = 4;
+  model.meta.config.layers = 1;
+  model.meta.config.heads = 2;
+  model.meta.config.d_ff = 8;
+  model.meta.config.d_in = 3;
+  model.meta.config.d_out = 2;
   model.meta.skeleton = TwoJointSkeleton();
   model.meta.feature_layout = {{"pelvis", 0}, {"forward_axis", 2}, {"velocity", "input"}};
   model.meta.training_step = 12345;
@@ -100,13 +100,13 @@ TEST(ModelFile, RoundTripIsBitIdentical) {
   ModelFile model = SampleModel();
   SaveModelFile(file.string(), model);
   ModelFile loaded = LoadModelFile(file.string());
-  EXPECT_EQ(loaded.meta.preset, "tiny");
-  EXPECT_EQ(loaded.meta.d_model, 4);
-  EXPECT_EQ(loaded.meta.layers, 1);
-  EXPECT_EQ(loaded.meta.heads, 2);
-  EXPECT_EQ(loaded.meta.d_ff, 8);
-  EXPECT_EQ(loaded.meta.d_in, 3);
-  EXPECT_EQ(loaded.meta.d_out, 2);
+  EXPECT_EQ(loaded.meta.config.preset, "tiny");
+  EXPECT_EQ(loaded.meta.config.d_model, 4);
+  EXPECT_EQ(loaded.meta.config.layers, 1);
+  EXPECT_EQ(loaded.meta.config.heads, 2);
+  EXPECT_EQ(loaded.meta.config.d_ff, 8);
+  EXPECT_EQ(loaded.meta.config.d_in, 3);
+  EXPECT_EQ(loaded.meta.config.d_out, 2);
   EXPECT_EQ(loaded.meta.training_step, 12345);
   EXPECT_EQ(loaded.meta.skeleton, model.meta.skeleton);
   EXPECT_EQ(loaded.meta.feature_layout, model.meta.feature_layout);

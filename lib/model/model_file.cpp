@@ -351,13 +351,9 @@ void SaveModelFile(const std::string& path, const ModelFile& model) {
   TensorFile file;
   file.format = kModelFormat;
   file.format_version = kModelFormatVersion;
-  file.metadata["preset"] = meta.preset;
-  file.metadata["d_model"] = std::to_string(meta.d_model);
-  file.metadata["layers"] = std::to_string(meta.layers);
-  file.metadata["heads"] = std::to_string(meta.heads);
-  file.metadata["d_ff"] = std::to_string(meta.d_ff);
-  file.metadata["d_in"] = std::to_string(meta.d_in);
-  file.metadata["d_out"] = std::to_string(meta.d_out);
+  file.metadata["preset"] = meta.config.preset;
+  meta.config.ForEachSize(
+      [&](const char* name, int value) { file.metadata[name] = std::to_string(value); });
   file.metadata["skeleton"] = meta.skeleton.dump();
   file.metadata["feature_layout"] = meta.feature_layout.dump();
   file.metadata["training_step"] = std::to_string(meta.training_step);
@@ -374,7 +370,7 @@ ModelFile ParseModelFile(const std::string& bytes, const std::string& path) {
   TensorFile file = ParseTensorFile(bytes, path, kModelFormat, kModelFormatVersion);
   ModelFile model;
   ModelMetadata& meta = model.meta;
-  meta.preset = MetadataString(path, file, "preset");
+  meta.config.preset = MetadataString(path, file, "preset");
   auto size = [&](const char* key) {
     int64_t value = MetadataInteger(path, file, key);
     if (value <= 0 || value > (1 << 24)) {
@@ -383,12 +379,7 @@ ModelFile ParseModelFile(const std::string& bytes, const std::string& path) {
     }
     return static_cast<int>(value);
   };
-  meta.d_model = size("d_model");
-  meta.layers = size("layers");
-  meta.heads = size("heads");
-  meta.d_ff = size("d_ff");
-  meta.d_in = size("d_in");
-  meta.d_out = size("d_out");
+  meta.config.ForEachSize([&](const char* name, int& value) { value = size(name); });
   meta.training_step = MetadataInteger(path, file, "training_step");
   meta.skeleton = MetadataJson(path, file, "skeleton");
   meta.feature_layout = MetadataJson(path, file, "feature_layout");
@@ -405,10 +396,10 @@ ModelFile ParseModelFile(const std::string& bytes, const std::string& path) {
                   "]");
     }
   };
-  check_norm(kNormInputMean, meta.d_in);
-  check_norm(kNormInputStd, meta.d_in);
-  check_norm(kNormOutputMean, meta.d_out);
-  check_norm(kNormOutputStd, meta.d_out);
+  check_norm(kNormInputMean, meta.config.d_in);
+  check_norm(kNormInputStd, meta.config.d_in);
+  check_norm(kNormOutputMean, meta.config.d_out);
+  check_norm(kNormOutputStd, meta.config.d_out);
   model.tensors = std::move(file.tensors);
   return model;
 }

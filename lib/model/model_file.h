@@ -16,6 +16,8 @@
 #include <string>
 #include <vector>
 
+#include "lib/model/model_config.h"
+
 namespace silk {
 
 // A float32 tensor on the host: row-major data, shape product == data.size().
@@ -61,13 +63,9 @@ inline constexpr const char* kModelFormat = "silk-model";
 inline constexpr int kModelFormatVersion = 1;
 
 struct ModelMetadata {
-  std::string preset;  // "paper", "small", "tiny" or "custom"
-  int d_model = 0;
-  int layers = 0;
-  int heads = 0;
-  int d_ff = 0;
-  int d_in = 0;
-  int d_out = 0;
+  // preset ("paper", "small", "tiny" or "custom") and sizes; keypos mirrors the feature
+  // layout's "keypos" (ConfigOf, lib/model/model_io.h).
+  ModelConfig config;
   // Filled by the caller; CheckCompatible compares them. skeleton: {"joints": [{"name",
   // "parent", "offset", "channels", "rotation_order", "end_site"}...], ...} as produced by the
   // dataio side; feature_layout: pelvis, forward axis, sizes, ablation switches.

@@ -26,13 +26,7 @@ ModelFile MakeModelFile(const SilkModel& model, const Normalisation& norm,
     throw Error(std::string("the feature layout's keypos does not match the model (") +
                 (c.keypos ? "with" : "without") + " a keyframe-position embedding)");
   ModelFile file;
-  file.meta.preset = c.preset;
-  file.meta.d_model = c.d_model;
-  file.meta.layers = c.layers;
-  file.meta.heads = c.heads;
-  file.meta.d_ff = c.d_ff;
-  file.meta.d_in = c.d_in;
-  file.meta.d_out = c.d_out;
+  file.meta.config = c;
   file.meta.skeleton = skeleton;
   file.meta.feature_layout = feature_layout;
   file.meta.training_step = step;
@@ -46,14 +40,7 @@ ModelFile MakeModelFile(const SilkModel& model, const Normalisation& norm,
 }
 
 ModelConfig ConfigOf(const ModelMetadata& meta) {
-  ModelConfig c;
-  c.preset = meta.preset;
-  c.d_model = meta.d_model;
-  c.layers = meta.layers;
-  c.heads = meta.heads;
-  c.d_ff = meta.d_ff;
-  c.d_in = meta.d_in;
-  c.d_out = meta.d_out;
+  ModelConfig c = meta.config;
   // A layout without the key (older files) means no keyframe-position embedding.
   try {
     c.keypos = meta.feature_layout.value("keypos", false);

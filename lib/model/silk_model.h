@@ -20,30 +20,10 @@
 #include "lib/compute/device.h"
 #include "lib/compute/optimizer.h"
 #include "lib/compute/tensor.h"
+#include "lib/model/model_config.h"
 #include "lib/model/model_file.h"
 
 namespace silk {
-
-struct ModelConfig {
-  std::string preset = "custom";
-  int d_model = 0;
-  int layers = 0;
-  int heads = 0;
-  int d_ff = 0;
-  int d_in = 0;
-  int d_out = 0;
-  // --keypos: TST's keyframe-position embedding. Frame i of a window of T frames (the target
-  // keyframe last) gets keypos.l2(PReLU(keypos.l1((i - 9, T - 1 - i)))) added to the input
-  // projection's output. Parameters keypos.* exist only when it is on.
-  bool keypos = false;
-
-  // tiny (64, 2, 4, 256), small (256, 4, 8, 1024), paper (1024, 6, 8, 4096). Throws
-  // silk::Error for an unknown name.
-  static ModelConfig Preset(const std::string& name, int d_in, int d_out);
-  // Throws silk::Error unless every size is positive and d_model divides by heads.
-  void Validate() const;
-  int d_head() const { return d_model / heads; }
-};
 
 class SilkModel {
  public:

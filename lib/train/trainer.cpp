@@ -67,11 +67,6 @@ std::string Duration(double seconds) {
   return text;
 }
 
-nlohmann::json ConfigJson(const ModelConfig& c) {
-  return {{"preset", c.preset}, {"d_model", c.d_model}, {"layers", c.layers}, {"heads", c.heads},
-          {"d_ff", c.d_ff},     {"d_in", c.d_in},       {"d_out", c.d_out}};
-}
-
 HostTensor FlatTensor(std::vector<float> values) {
   const int64_t n = static_cast<int64_t>(values.size());
   return HostTensor({n}, std::move(values));
@@ -248,9 +243,9 @@ TrainResult TrainRank(const TrainOptions& o, const ProcessGroup& group, bool* se
   if (o.resume) {
     ResumeFile resume = LoadResumeFile(resume_path);
     const nlohmann::json& s = resume.state;
-    if (s.at("config") != ConfigJson(config))
+    if (s.at("config") != ModelConfigJson(config))
       throw Error(resume_path + " is for a model of other sizes: " + s.at("config").dump() +
-                  " (this run: " + ConfigJson(config).dump() + ")");
+                  " (this run: " + ModelConfigJson(config).dump() + ")");
     if (s.at("feature_layout") != layout_json)
       throw Error(resume_path + " was trained with another feature layout or skeleton");
     std::map<std::string, HostTensor> weights;
@@ -323,7 +318,7 @@ TrainResult TrainRank(const TrainOptions& o, const ProcessGroup& group, bool* se
     std::ostringstream rng_text;
     rng_text << rng;
     const WindowSampler::Position position = sampler.position();
-    resume.state = {{"config", ConfigJson(config)},
+    resume.state = {{"config", ModelConfigJson(config)},
                     {"feature_layout", layout_json},
                     {"rng", rng_text.str()},
                     {"sampler_epoch", position.epoch},

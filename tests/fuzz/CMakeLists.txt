@@ -5,7 +5,8 @@ add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined
 add_link_options(-fsanitize=address,undefined)
 
 # The model/resume file container without the OpenCL side of lib/.
-add_library(silk_fuzz_model_file STATIC ${CMAKE_SOURCE_DIR}/lib/model/model_file.cpp)
+add_library(silk_fuzz_model_file STATIC ${CMAKE_SOURCE_DIR}/lib/model/model_file.cpp
+                                        ${CMAKE_SOURCE_DIR}/lib/model/model_config.cpp)
 target_include_directories(silk_fuzz_model_file PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(silk_fuzz_model_file PUBLIC silk_util nlohmann_json::nlohmann_json)
 

@@ -34,9 +34,10 @@ int main(int argc, char** argv) {
   const fs::path corpus = argv[1];
   try {
     silk::ModelFile model;
-    model.meta.preset = "custom";
-    model.meta.d_model = 4, model.meta.layers = 1, model.meta.heads = 2, model.meta.d_ff = 8;
-    model.meta.d_in = 3, model.meta.d_out = 2;
+    model.meta.config.preset = "custom";
+    model.meta.config.d_model = 4, model.meta.config.layers = 1, model.meta.config.heads = 2,
+    model.meta.config.d_ff = 8;
+    model.meta.config.d_in = 3, model.meta.config.d_out = 2;
     model.meta.skeleton = {{"joints", {{{"name", "Hips"}, {"parent", -1}}}}};
     model.meta.feature_layout = {{"pelvis", 0}, {"forward_axis", "+Z"}, {"keypos", false}};
     model.meta.training_step = 3;
