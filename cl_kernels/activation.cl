@@ -45,13 +45,6 @@ __kernel void prelu_backward_param(__global const float* x, int x_off, __global 
     const float v = x[x_off + i];
     if (v < 0.0f) s += dy[dy_off + i] * v;
   }
-  scratch[lid] = s;
-  barrier(CLK_LOCAL_MEM_FENCE);
-  for (int active = get_local_size(0); active > 1;) {
-    const int upper = (active + 1) / 2;
-    if (lid < active - upper) scratch[lid] += scratch[lid + upper];
-    barrier(CLK_LOCAL_MEM_FENCE);
-    active = upper;
-  }
-  if (lid == 0) da[da_off] = accumulate ? da[da_off] + scratch[0] : scratch[0];
+  const float group_total = group_sum(s, scratch);
+  if (lid == 0) da[da_off] = accumulate ? da[da_off] + group_total : group_total;
 }

@@ -104,7 +104,7 @@ __kernel void relative_softmax_backward(__global float* d_probs, const int d_pro
 
 // The two softmax kernels above with one work-group per query row (for GPUs; lib/row_layout.h):
 // item l of the group's L items handles keys j = l, l + L, ... (coalesced), and the row's max
-// and sums meet in group_max / group_sum (group_reduce.cl, prepended; deterministic for a given
+// and sums meet in group_max / group_sum (common.cl, the prelude; deterministic for a given
 // L). `scratch`: L floats at least.
 __kernel void relative_softmax_forward_group(__global float* scores, const int scores_offset,
                                              __global const float* relative,
@@ -238,13 +238,8 @@ __kernel __attribute__((reqd_work_group_size(RELPOS_GROUP, 1, 1))) void relpos_r
     const float z = pre[k];
     if (z <= 0.0f) acc += d_hidden[k] * z;
   }
-  partial[lid] = acc;
-  barrier(CLK_LOCAL_MEM_FENCE);
-  for (int width_half = RELPOS_GROUP / 2; width_half > 0; width_half /= 2) {
-    if (lid < width_half) partial[lid] += partial[lid + width_half];
-    barrier(CLK_LOCAL_MEM_FENCE);
-  }
-  if (lid == 0) d_slope[0] = (accumulate ? d_slope[0] : 0.0f) + partial[0];
+  const float group_total = group_sum(acc, partial);
+  if (lid == 0) d_slope[0] = (accumulate ? d_slope[0] : 0.0f) + group_total;
   const int width = 2 * length - 1;
   for (int u = lid; u < d_head; u += RELPOS_GROUP) {
     float g = 0.0f;

@@ -1,4 +1,4 @@
-// LayerNorm over the last dimension: y = (x - mean) * rstd * gain + bias, rstd = 1/sqrt(var + EPS)
+// LayerNorm over the last dimension: y = (x - mean) * rstd * gain + bias, rstd = 1/sqrt(var + LAYERNORM_EPS)
 // with the biased variance (as torch.nn.LayerNorm).
 //
 // Two layouts (lib/row_layout.h), the same arguments:
@@ -9,15 +9,12 @@
 //   deterministic for any local size.
 // - *_group: one work-group per row (for GPUs). Item l of the group's L items reads columns
 //   l, l + L, ... (neighbouring items read neighbouring floats: coalesced), and the partial sums
-//   meet in group_sum (group_reduce.cl, prepended): deterministic for a given L. The group
+//   meet in group_sum (common.cl, the prelude): deterministic for a given L. The group
 //   takes a __local scratch of 2 L floats (the last argument).
 // The gain/bias gradient is a two-pass column reduction in both layouts: partial sums over blocks
 // of rows into a scratch buffer, then one work-item per column adds the blocks in order (the
 // GPU's first pass takes one column per item, the CPU's eight).
 
-#ifndef EPS
-#define EPS 1e-5f
-#endif
 
 float sum8(float8 v) { return ((v.s0 + v.s1) + (v.s2 + v.s3)) + ((v.s4 + v.s5) + (v.s6 + v.s7)); }
 
@@ -38,7 +35,7 @@ void normalize_row(__global const float* row, const float sum, const int cols,
     const float d = row[c] - mean;
     q += d * d;
   }
-  const float rstd = 1.0f / sqrt(q / cols + EPS);
+  const float rstd = 1.0f / sqrt(q / cols + LAYERNORM_EPS);
   for (int c = 0; c < vec_end; c += 8) {
     vstore8((vload8(0, row + c) - mean) * rstd * vload8(0, g + c) + vload8(0, b + c), 0, out + c);
   }
@@ -231,7 +228,7 @@ void normalize_row_group(__global const float* row, const float sum, const int c
     const float d = row[c] - mean;
     q += d * d;
   }
-  const float rstd = 1.0f / sqrt(group_sum(q, scratch) / cols + EPS);
+  const float rstd = 1.0f / sqrt(group_sum(q, scratch) / cols + LAYERNORM_EPS);
   for (int c = lid; c < cols; c += step) out[c] = (row[c] - mean) * rstd * g[c] + b[c];
   if (lid == 0) {
     *mean_out = mean;

@@ -11,15 +11,8 @@ __kernel void l1_forward(__global const float* p, int p_off, __global const floa
     const float d = fabs(p[p_off + i] - t[t_off + i]);
     s += has_weight ? w[w_off + i] * d : d;
   }
-  scratch[lid] = s;
-  barrier(CLK_LOCAL_MEM_FENCE);
-  for (int active = get_local_size(0); active > 1;) {
-    const int upper = (active + 1) / 2;
-    if (lid < active - upper) scratch[lid] += scratch[lid + upper];
-    barrier(CLK_LOCAL_MEM_FENCE);
-    active = upper;
-  }
-  if (lid == 0) loss[loss_off] = scratch[0] * inv_norm;
+  const float group_total = group_sum(s, scratch);
+  if (lid == 0) loss[loss_off] = group_total * inv_norm;
 }
 
 __kernel void l1_backward(__global const float* p, int p_off, __global const float* t, int t_off,

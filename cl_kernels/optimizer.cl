@@ -44,13 +44,8 @@ __kernel __attribute__((reqd_work_group_size(SUMSQ_GROUP, 1, 1))) void sum_squar
       acc += g * g;
     }
   }
-  scratch[lid] = acc;
-  barrier(CLK_LOCAL_MEM_FENCE);
-  for (uint width_half = SUMSQ_GROUP / 2; width_half > 0; width_half /= 2) {
-    if (lid < width_half) scratch[lid] += scratch[lid + width_half];
-    barrier(CLK_LOCAL_MEM_FENCE);
-  }
-  if (lid == 0) partials[partial_offset + get_group_id(0)] = scratch[0];
+  const float group_total = group_sum(acc, scratch);
+  if (lid == 0) partials[partial_offset + get_group_id(0)] = group_total;
 }
 
 // result[0] = sum of partials[0..count); one group of SUMSQ_GROUP items.
@@ -60,13 +55,8 @@ __kernel __attribute__((reqd_work_group_size(SUMSQ_GROUP, 1, 1))) void sum_parti
   const uint lid = get_local_id(0);
   float acc = 0.0f;
   for (uint k = lid; k < count; k += SUMSQ_GROUP) acc += partials[k];
-  scratch[lid] = acc;
-  barrier(CLK_LOCAL_MEM_FENCE);
-  for (uint width_half = SUMSQ_GROUP / 2; width_half > 0; width_half /= 2) {
-    if (lid < width_half) scratch[lid] += scratch[lid + width_half];
-    barrier(CLK_LOCAL_MEM_FENCE);
-  }
-  if (lid == 0) result[0] = scratch[0];
+  const float group_total = group_sum(acc, scratch);
+  if (lid == 0) result[0] = group_total;
 }
 
 // One AdamW step. The gradient is scaled by min(1, max_norm / (sqrt(sum_sq[0]) + 1e-6)) when

@@ -231,7 +231,7 @@ TEST(RowLayout, FollowsTheDeviceTypeAndSilkRowLayout) {
   unsetenv("SILK_ROW_LAYOUT");
   // Group sizes: powers of two covering the row, at most 256.
   const cl::Kernel k =
-      Rt().GetKernel("layernorm.cl", "layernorm_forward_group", GroupReducePrelude());
+      Rt().GetKernel("layernorm.cl", "layernorm_forward_group");
   EXPECT_EQ(RowGroupSize(Rt(), k, 1), 1u);
   EXPECT_EQ(RowGroupSize(Rt(), k, 41), 64u);
   EXPECT_EQ(RowGroupSize(Rt(), k, 1025), 256u);

@@ -28,7 +28,7 @@ void FillZero(const cl::Runtime& rt, const Tensor& t) {
 // Copies between (batch*T, parts*d) rows and (parts, batch*heads, T, d_head) head blocks.
 void Permute(const cl::Runtime& rt, const char* kernel_name, const Tensor& src, const Tensor& dst,
              int batch, int length, int heads, int d_head, int parts) {
-  cl::Kernel k = rt.GetKernel(kFile, kernel_name, GroupReducePrelude());
+  cl::Kernel k = rt.GetKernel(kFile, kernel_name);
   k.SetArgs(src.buffer, src.offset_arg(), dst.buffer, dst.offset_arg(), batch, length, heads,
             d_head, parts);
   // One work-item per (row, part, head) slice of d_head floats.
@@ -87,12 +87,12 @@ Tensor RelativePositionTable::Forward(Arena& arena, int length, Tensor* d_table)
   pre_ = arena.Alloc({n, d_head_});
   hidden_ = arena.Alloc({n, d_head_});
   Tensor table = arena.Alloc({n, d_head_});
-  cl::Kernel hidden = rt.GetKernel(kFile, "relpos_hidden_forward", GroupReducePrelude());
+  cl::Kernel hidden = rt.GetKernel(kFile, "relpos_hidden_forward");
   hidden.SetArgs(l1_weight.buffer, l1_weight.offset_arg(), l1_bias.buffer, l1_bias.offset_arg(),
                  prelu_weight.buffer, prelu_weight.offset_arg(), pre_.buffer, pre_.offset_arg(),
                  hidden_.buffer, hidden_.offset_arg(), length, d_head_);
   rt.Launch1D(hidden, static_cast<size_t>(n * d_head_));
-  cl::Kernel bias = rt.GetKernel(kFile, "broadcast_rows", GroupReducePrelude());
+  cl::Kernel bias = rt.GetKernel(kFile, "broadcast_rows");
   bias.SetArgs(l2_bias.buffer, l2_bias.offset_arg(), table.buffer, table.offset_arg(),
                static_cast<int>(n), d_head_);
   rt.Launch1D(bias, static_cast<size_t>(n * d_head_));
@@ -114,13 +114,13 @@ void RelativePositionTable::Backward(Arena& arena, const Tensor& d_table, bool a
   Gemm(rt, Transpose::kNo, Transpose::kNo, 1.0f, d_table, l2_weight, 0.0f, d_hidden);
   Gemm(rt, Transpose::kYes, Transpose::kNo, 1.0f, d_table, hidden_, accumulate ? 1.0f : 0.0f,
        d_l2_weight);
-  cl::Kernel first = rt.GetKernel(kFile, "relpos_hidden_backward", GroupReducePrelude());
+  cl::Kernel first = rt.GetKernel(kFile, "relpos_hidden_backward");
   first.SetArgs(d_hidden.buffer, d_hidden.offset_arg(), pre_.buffer, pre_.offset_arg(),
                 prelu_weight.buffer, prelu_weight.offset_arg(), d_l1_weight.buffer,
                 d_l1_weight.offset_arg(), d_l1_bias.buffer, d_l1_bias.offset_arg(), length_,
                 d_head_, accumulate ? 1 : 0);
   rt.Launch1D(first, static_cast<size_t>(d_head_));
-  cl::Kernel reduce = rt.GetKernel(kFile, "relpos_reduce_backward", GroupReducePrelude());
+  cl::Kernel reduce = rt.GetKernel(kFile, "relpos_reduce_backward");
   reduce.SetArgs(d_hidden.buffer, d_hidden.offset_arg(), pre_.buffer, pre_.offset_arg(),
                  d_table.buffer, d_table.offset_arg(), d_prelu_weight.buffer,
                  d_prelu_weight.offset_arg(), d_l2_bias.buffer, d_l2_bias.offset_arg(), length_,

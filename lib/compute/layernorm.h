@@ -12,6 +12,8 @@
 
 namespace silk {
 
+// The one definition of LayerNorm's epsilon; the kernels get it as LAYERNORM_EPS (the program
+// prelude, lib/compute/program_cache.cpp).
 constexpr float kLayerNormEps = 1e-5f;
 
 void LayerNormForward(const cl::Runtime& rt, const Tensor& x, const Tensor& gain,

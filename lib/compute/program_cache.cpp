@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "lib/compute/kernel_sources.h"
+#include "lib/compute/layernorm.h"
 #include "lib/util/atomic_file.h"
 #include "lib/util/cache_folder.h"
 
@@ -115,6 +116,19 @@ void SaveBinary(const Context& context, const std::string& file, const std::stri
   if (!binary.empty()) WriteFileAtomically(path, binary);
 }
 
+// What every program starts with, after its own #defines: the host constants the kernels use
+// (one definition, on the host) and cl_kernels/common.cl.
+const std::string& ProgramPrelude() {
+  static const std::string prelude = [] {
+    char eps[64];
+    std::snprintf(eps, sizeof eps, "#define LAYERNORM_EPS %.9gf\n", kLayerNormEps);
+    const char* common = FindKernelSource("common.cl");
+    if (!common) throw Error("no embedded OpenCL kernel file cl_kernels/common.cl");
+    return std::string(eps) + "#line 1 \"common.cl\"\n" + common + "\n";
+  }();
+  return prelude;
+}
+
 Program GetProgramLocked(Cache& cache, const Context& context, const std::string& file,
                          const std::string& defines) {
   const auto key = std::make_tuple(context.get(), file, defines);
@@ -124,7 +138,9 @@ Program GetProgramLocked(Cache& cache, const Context& context, const std::string
   if (!source) throw Error("no embedded OpenCL kernel file cl_kernels/" + file);
   // -cl-fp32-correctly-rounded-divide-sqrt etc. are left out: defaults are IEEE on PoCL and
   // the tests measure the error. No fast-math: results must match the CPU reference.
-  Program program = BuildProgram(cache, context, file, defines + "\n#line 1\n" + source);
+  Program program =
+      BuildProgram(cache, context, file,
+                   defines + "\n" + ProgramPrelude() + "#line 1 \"" + file + "\"\n" + source);
   cache.programs.emplace(key, program);
   ++cache.built;
   return program;

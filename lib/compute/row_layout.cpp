@@ -51,9 +51,4 @@ size_t RowGroupSize(const cl::Runtime& rt, const cl::Kernel& kernel, int cols) {
   return rt.ReductionLocalSize(kernel, wanted);
 }
 
-const std::string& GroupReducePrelude() {
-  static const std::string prelude = FindKernelSource("group_reduce.cl");
-  return prelude;
-}
-
 }  // namespace silk

@@ -30,11 +30,7 @@ const char* RowLayoutName(RowLayout layout);  // "auto", "item", "group"
 // smallest power of two >= cols, at most 256 and at most what the kernel and device allow.
 size_t RowGroupSize(const cl::Runtime& rt, const cl::Kernel& kernel, int cols);
 
-// The OpenCL C helpers the group-per-row kernels share (cl_kernels/group_reduce.cl), to prepend
-// to a kernel file as GetKernel's `defines`.
-const std::string& GroupReducePrelude();
-
-// Enqueues row kernel `name` of cl_kernels/`file` (with GroupReducePrelude) over `rows` rows of
+// Enqueues row kernel `name` of cl_kernels/`file` over `rows` rows of
 // `cols` floats in the layout ResolveRowLayout(rt, layout) picks: kernel `name` with one item per
 // row, or kernel `name`_group with one group of RowGroupSize items per row, whose last argument
 // is a __local scratch of 2 floats per item. `args` are the arguments before that scratch.
@@ -42,12 +38,12 @@ template <typename... Args>
 void LaunchRowKernel(const cl::Runtime& rt, RowLayout layout, const char* file,
                      const std::string& name, int rows, int cols, const Args&... args) {
   if (ResolveRowLayout(rt, layout) == RowLayout::kGroupPerRow) {
-    cl::Kernel k = rt.GetKernel(file, name + "_group", GroupReducePrelude());
+    cl::Kernel k = rt.GetKernel(file, name + "_group");
     const size_t local = RowGroupSize(rt, k, cols);
     k.SetArgs(args..., cl::LocalBytes{2 * local * sizeof(float)});
     rt.LaunchGroups(k, static_cast<size_t>(rows), local);
   } else {
-    cl::Kernel k = rt.GetKernel(file, name, GroupReducePrelude());
+    cl::Kernel k = rt.GetKernel(file, name);
     k.SetArgs(args...);
     rt.Launch1D(k, static_cast<size_t>(rows));
   }

@@ -1,8 +1,12 @@
-// Work-group reductions for the one-group-per-row kernels (lib/row_layout.h), prepended to the
-// files that use them (layernorm.cl, attention.cl). The local size must be a power of two; each
-// item passes its partial value, and every item gets the group's total. The tree's order is fixed
-// (deterministic for a given local size). `scratch` holds one value per item and may be reused
-// right after the call (the last barrier protects it).
+// The prelude of every silk OpenCL program (lib/compute/program_cache.cpp prepends it, after
+// the host's constants, e.g. LAYERNORM_EPS from lib/compute/layernorm.h, and the program's own
+// #defines). Helpers shared by several kernel files live here, once.
+//
+// Work-group reductions: each item passes its partial value and every item gets the group's
+// total. Any local size works; the tree's order is fixed (halving, the upper half added onto the
+// lower), so results are deterministic for a given local size. `scratch` holds one value per
+// item and may be reused right after the call (the last barrier protects it). Every item of the
+// group must call it.
 //
 //   float  group_sum(float v, __local float* scratch)
 //   float2 group_sum2(float2 v, __local float2* scratch)   two sums in one tree
@@ -13,9 +17,11 @@
     const int lid = get_local_id(0);                                        \
     scratch[lid] = value;                                                   \
     barrier(CLK_LOCAL_MEM_FENCE);                                           \
-    for (int stride = get_local_size(0) / 2; stride > 0; stride /= 2) {     \
-      if (lid < stride) scratch[lid] = COMBINE(scratch[lid], scratch[lid + stride]); \
+    for (int active = get_local_size(0); active > 1;) {                     \
+      const int upper = (active + 1) / 2;                                   \
+      if (lid < active - upper) scratch[lid] = COMBINE(scratch[lid], scratch[lid + upper]); \
       barrier(CLK_LOCAL_MEM_FENCE);                                         \
+      active = upper;                                                       \
     }                                                                       \
     const TYPE total = scratch[0];                                          \
     barrier(CLK_LOCAL_MEM_FENCE);                                           \
