@@ -384,11 +384,11 @@ ref::RelPosParams RandomRelPos(int d_head, uint32_t seed) {
 }
 
 void UploadRelPos(const ref::RelPosParams& p, RelativePositionTable* table) {
-  Upload(Rt(), table->l1_weight, ToFloat(p.w1));
-  Upload(Rt(), table->l1_bias, ToFloat(p.b1));
-  Upload(Rt(), table->prelu_weight, {static_cast<float>(p.slope)});
-  Upload(Rt(), table->l2_weight, ToFloat(p.w2));
-  Upload(Rt(), table->l2_bias, ToFloat(p.b2));
+  Upload(Rt(), table->w.l1_weight, ToFloat(p.w1));
+  Upload(Rt(), table->w.l1_bias, ToFloat(p.b1));
+  Upload(Rt(), table->w.prelu_weight, {static_cast<float>(p.slope)});
+  Upload(Rt(), table->w.l2_weight, ToFloat(p.w2));
+  Upload(Rt(), table->w.l2_bias, ToFloat(p.b2));
   for (const auto& np : table->Parameters())  // stale values: Backward must overwrite them
     Upload(Rt(), np.grad, std::vector<float>(static_cast<size_t>(np.grad.numel()), 5.0f));
 }
@@ -444,11 +444,11 @@ TEST(RelativePositionTable, ForwardBackwardMatchDoubleReferenceAndFiniteDifferen
         const char* name;
         Tensor grad;
         Vec want;
-      } checks[] = {{"l1.weight", table.d_l1_weight, g.w1},
-                    {"l1.bias", table.d_l1_bias, g.b1},
-                    {"act.weight", table.d_prelu_weight, {g.slope}},
-                    {"l2.weight", table.d_l2_weight, g.w2},
-                    {"l2.bias", table.d_l2_bias, g.b2}};
+      } checks[] = {{"l1.weight", table.g.l1_weight, g.w1},
+                    {"l1.bias", table.g.l1_bias, g.b1},
+                    {"act.weight", table.g.prelu_weight, {g.slope}},
+                    {"l2.weight", table.g.l2_weight, g.w2},
+                    {"l2.bias", table.g.l2_bias, g.b2}};
       for (const auto& check : checks) {
         const double e = ScaledError(Download(Rt(), check.grad), check.want);
         test::Report(std::string("relpos d_") + check.name + " " + label, e);
@@ -500,7 +500,7 @@ TEST(RelativePositionTable, GradientAccumulatesOverLayers) {
     return test::Dot(o1, g1) + test::Dot(o2, g2);
   };
   const Vec fd = test::NumericGradient(loss, p.w2);
-  const double e = ScaledError(Download(Rt(), table.d_l2_weight), fd);
+  const double e = ScaledError(Download(Rt(), table.g.l2_weight), fd);
   test::Report("relpos d_l2.weight through 2 layers vs finite differences", e);
   EXPECT_LE(e, 2e-5);
   const auto loss_slope = [&](const Vec& a) {
@@ -511,7 +511,7 @@ TEST(RelativePositionTable, GradientAccumulatesOverLayers) {
            test::Dot(ref::AttentionForward(s, qkv2, r), g2);
   };
   const Vec fd_slope = test::NumericGradient(loss_slope, {p.slope});
-  const double e_slope = ScaledError(Download(Rt(), table.d_prelu_weight), fd_slope);
+  const double e_slope = ScaledError(Download(Rt(), table.g.prelu_weight), fd_slope);
   test::Report("relpos d_act.weight through 2 layers vs finite differences", e_slope);
   EXPECT_LE(e_slope, 2e-5);
 }
@@ -538,7 +538,7 @@ TEST(RelativeAttention, TwoRunsAreBitwiseEqual) {
       table.Backward(arena, d_table);
       result[0] = Download(Rt(), out);
       result[1] = Download(Rt(), d_qkv);
-      result[2] = Download(Rt(), table.d_l2_weight);
+      result[2] = Download(Rt(), table.g.l2_weight);
     }
     for (int k = 0; k < 3; ++k) EXPECT_TRUE(test::BitwiseEqual(results[0][k], results[1][k])) << k;
   }

@@ -47,36 +47,36 @@ void UniformFill(const cl::Runtime& rt, const Tensor& t, double bound, std::mt19
 RelativePositionTable::RelativePositionTable(const cl::Runtime& rt, int d_head)
     : rt_(&rt), d_head_(d_head) {
   Require(d_head > 0, "d_head must be positive");
-  l1_weight = MakeTensor(rt, {d_head, 1});
-  l1_bias = MakeTensor(rt, {d_head});
-  prelu_weight = MakeTensor(rt, {1});
-  l2_weight = MakeTensor(rt, {d_head, d_head});
-  l2_bias = MakeTensor(rt, {d_head});
-  d_l1_weight = MakeTensor(rt, {d_head, 1});
-  d_l1_bias = MakeTensor(rt, {d_head});
-  d_prelu_weight = MakeTensor(rt, {1});
-  d_l2_weight = MakeTensor(rt, {d_head, d_head});
-  d_l2_bias = MakeTensor(rt, {d_head});
+  w.l1_weight = MakeTensor(rt, {d_head, 1});
+  w.l1_bias = MakeTensor(rt, {d_head});
+  w.prelu_weight = MakeTensor(rt, {1});
+  w.l2_weight = MakeTensor(rt, {d_head, d_head});
+  w.l2_bias = MakeTensor(rt, {d_head});
+  g.l1_weight = MakeTensor(rt, {d_head, 1});
+  g.l1_bias = MakeTensor(rt, {d_head});
+  g.prelu_weight = MakeTensor(rt, {1});
+  g.l2_weight = MakeTensor(rt, {d_head, d_head});
+  g.l2_bias = MakeTensor(rt, {d_head});
   for (const NamedParameter& p : Parameters()) FillZero(rt, p.grad);
   Initialize(0);
 }
 
 std::vector<RelativePositionTable::NamedParameter> RelativePositionTable::Parameters() const {
-  return {{"l1.weight", l1_weight, d_l1_weight, true},
-          {"l1.bias", l1_bias, d_l1_bias, false},
-          {"act.weight", prelu_weight, d_prelu_weight, false},
-          {"l2.weight", l2_weight, d_l2_weight, true},
-          {"l2.bias", l2_bias, d_l2_bias, false}};
+  return {{"l1.weight", w.l1_weight, g.l1_weight, true},
+          {"l1.bias", w.l1_bias, g.l1_bias, false},
+          {"act.weight", w.prelu_weight, g.prelu_weight, false},
+          {"l2.weight", w.l2_weight, g.l2_weight, true},
+          {"l2.bias", w.l2_bias, g.l2_bias, false}};
 }
 
 void RelativePositionTable::Initialize(uint64_t seed) {
   std::mt19937_64 rng(seed);
-  UniformFill(*rt_, l1_weight, 1.0, rng);  // fan_in 1
-  UniformFill(*rt_, l1_bias, 1.0, rng);
-  Upload(*rt_, prelu_weight, {0.25f});
+  UniformFill(*rt_, w.l1_weight, 1.0, rng);  // fan_in 1
+  UniformFill(*rt_, w.l1_bias, 1.0, rng);
+  Upload(*rt_, w.prelu_weight, {0.25f});
   const double bound = 1.0 / std::sqrt(static_cast<double>(d_head_));
-  UniformFill(*rt_, l2_weight, bound, rng);
-  UniformFill(*rt_, l2_bias, bound, rng);
+  UniformFill(*rt_, w.l2_weight, bound, rng);
+  UniformFill(*rt_, w.l2_bias, bound, rng);
 }
 
 Tensor RelativePositionTable::Forward(Arena& arena, int length, Tensor* d_table) {
@@ -88,15 +88,16 @@ Tensor RelativePositionTable::Forward(Arena& arena, int length, Tensor* d_table)
   hidden_ = arena.Alloc({n, d_head_});
   Tensor table = arena.Alloc({n, d_head_});
   cl::Kernel hidden = rt.GetKernel(kFile, "relpos_hidden_forward");
-  hidden.SetArgs(l1_weight.buffer, l1_weight.offset_arg(), l1_bias.buffer, l1_bias.offset_arg(),
-                 prelu_weight.buffer, prelu_weight.offset_arg(), pre_.buffer, pre_.offset_arg(),
-                 hidden_.buffer, hidden_.offset_arg(), length, d_head_);
+  hidden.SetArgs(w.l1_weight.buffer, w.l1_weight.offset_arg(), w.l1_bias.buffer,
+                 w.l1_bias.offset_arg(), w.prelu_weight.buffer, w.prelu_weight.offset_arg(),
+                 pre_.buffer, pre_.offset_arg(), hidden_.buffer, hidden_.offset_arg(), length,
+                 d_head_);
   rt.Launch1D(hidden, static_cast<size_t>(n * d_head_));
   cl::Kernel bias = rt.GetKernel(kFile, "broadcast_rows");
-  bias.SetArgs(l2_bias.buffer, l2_bias.offset_arg(), table.buffer, table.offset_arg(),
+  bias.SetArgs(w.l2_bias.buffer, w.l2_bias.offset_arg(), table.buffer, table.offset_arg(),
                static_cast<int>(n), d_head_);
   rt.Launch1D(bias, static_cast<size_t>(n * d_head_));
-  Gemm(rt, Transpose::kNo, Transpose::kYes, 1.0f, hidden_, l2_weight, 1.0f, table);
+  Gemm(rt, Transpose::kNo, Transpose::kYes, 1.0f, hidden_, w.l2_weight, 1.0f, table);
   if (d_table) {
     *d_table = arena.Alloc({n, d_head_});
     FillZero(rt, *d_table);
@@ -111,19 +112,19 @@ void RelativePositionTable::Backward(Arena& arena, const Tensor& d_table, bool a
           "table gradient " + d_table.ShapeString() + " does not match the last Forward");
   const Arena::Mark mark = arena.mark();
   Tensor d_hidden = arena.Alloc({n, d_head_});
-  Gemm(rt, Transpose::kNo, Transpose::kNo, 1.0f, d_table, l2_weight, 0.0f, d_hidden);
+  Gemm(rt, Transpose::kNo, Transpose::kNo, 1.0f, d_table, w.l2_weight, 0.0f, d_hidden);
   Gemm(rt, Transpose::kYes, Transpose::kNo, 1.0f, d_table, hidden_, accumulate ? 1.0f : 0.0f,
-       d_l2_weight);
+       g.l2_weight);
   cl::Kernel first = rt.GetKernel(kFile, "relpos_hidden_backward");
   first.SetArgs(d_hidden.buffer, d_hidden.offset_arg(), pre_.buffer, pre_.offset_arg(),
-                prelu_weight.buffer, prelu_weight.offset_arg(), d_l1_weight.buffer,
-                d_l1_weight.offset_arg(), d_l1_bias.buffer, d_l1_bias.offset_arg(), length_,
+                w.prelu_weight.buffer, w.prelu_weight.offset_arg(), g.l1_weight.buffer,
+                g.l1_weight.offset_arg(), g.l1_bias.buffer, g.l1_bias.offset_arg(), length_,
                 d_head_, accumulate ? 1 : 0);
   rt.Launch1D(first, static_cast<size_t>(d_head_));
   cl::Kernel reduce = rt.GetKernel(kFile, "relpos_reduce_backward");
   reduce.SetArgs(d_hidden.buffer, d_hidden.offset_arg(), pre_.buffer, pre_.offset_arg(),
-                 d_table.buffer, d_table.offset_arg(), d_prelu_weight.buffer,
-                 d_prelu_weight.offset_arg(), d_l2_bias.buffer, d_l2_bias.offset_arg(), length_,
+                 d_table.buffer, d_table.offset_arg(), g.prelu_weight.buffer,
+                 g.prelu_weight.offset_arg(), g.l2_bias.buffer, g.l2_bias.offset_arg(), length_,
                  d_head_, accumulate ? 1 : 0);
   rt.LaunchGroups(reduce, 1, kRelposGroup);
   arena.Rewind(mark);

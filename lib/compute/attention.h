@@ -31,10 +31,13 @@ class RelativePositionTable {
 
   int d_head() const { return d_head_; }
 
-  // torch names under the module ("rel."): l1.weight (d_head, 1), l1.bias (d_head),
-  // act.weight (1), l2.weight (d_head, d_head), l2.bias (d_head).
-  Tensor l1_weight, l1_bias, prelu_weight, l2_weight, l2_bias;
-  Tensor d_l1_weight, d_l1_bias, d_prelu_weight, d_l2_weight, d_l2_bias;
+  // The parameters (w) and their gradients (g), one struct used twice. torch names under the
+  // module ("rel."): l1.weight (d_head, 1), l1.bias (d_head), act.weight (1), l2.weight
+  // (d_head, d_head), l2.bias (d_head).
+  struct Weights {
+    Tensor l1_weight, l1_bias, prelu_weight, l2_weight, l2_bias;
+  };
+  Weights w, g;
 
   // {name, value, gradient} of the five tensors in the order above; names without the prefix.
   struct NamedParameter {

@@ -28,45 +28,47 @@ int64_t ElementCount(const Shape& shape) {
 SilkModel::SilkModel(const cl::Runtime& rt, const ModelConfig& config)
     : rt_(&rt), config_(config), relative_(rt, (config.Validate(), config.d_head())) {
   const int d = config_.d_model;
-  layer_params_.resize(config_.layers);
+  w_.layers.resize(config_.layers);
+  g_.layers.resize(config_.layers);
   for (int l = 0; l < config_.layers; ++l) attention_.emplace_back(rt, config_.heads);
 
   // First the layout (names, shapes, offsets), then the two flat buffers.
-  AddParameter("inp.weight", {d, config_.d_in}, true, &inp_w_, &d_inp_w_);
-  AddParameter("inp.bias", {d}, false, &inp_b_, &d_inp_b_);
+  AddParameter("inp.weight", {d, config_.d_in}, true, &w_.inp_w, &g_.inp_w);
+  AddParameter("inp.bias", {d}, false, &w_.inp_b, &g_.inp_b);
   const int dh = config_.d_head();
-  AddParameter("rel.l1.weight", {dh, 1}, true, &relative_.l1_weight, &relative_.d_l1_weight);
-  AddParameter("rel.l1.bias", {dh}, false, &relative_.l1_bias, &relative_.d_l1_bias);
-  AddParameter("rel.act.weight", {1}, false, &relative_.prelu_weight, &relative_.d_prelu_weight);
-  AddParameter("rel.l2.weight", {dh, dh}, true, &relative_.l2_weight, &relative_.d_l2_weight);
-  AddParameter("rel.l2.bias", {dh}, false, &relative_.l2_bias, &relative_.d_l2_bias);
+  AddParameter("rel.l1.weight", {dh, 1}, true, &relative_.w.l1_weight, &relative_.g.l1_weight);
+  AddParameter("rel.l1.bias", {dh}, false, &relative_.w.l1_bias, &relative_.g.l1_bias);
+  AddParameter("rel.act.weight", {1}, false, &relative_.w.prelu_weight, &relative_.g.prelu_weight);
+  AddParameter("rel.l2.weight", {dh, dh}, true, &relative_.w.l2_weight, &relative_.g.l2_weight);
+  AddParameter("rel.l2.bias", {dh}, false, &relative_.w.l2_bias, &relative_.g.l2_bias);
   if (config_.keypos) {
-    AddParameter("keypos.l1.weight", {d, 2}, true, &kp1_w_, &d_kp1_w_);
-    AddParameter("keypos.l1.bias", {d}, false, &kp1_b_, &d_kp1_b_);
-    AddParameter("keypos.act.weight", {1}, false, &kp_act_w_, &d_kp_act_w_);
-    AddParameter("keypos.l2.weight", {d, d}, true, &kp2_w_, &d_kp2_w_);
-    AddParameter("keypos.l2.bias", {d}, false, &kp2_b_, &d_kp2_b_);
+    AddParameter("keypos.l1.weight", {d, 2}, true, &w_.kp1_w, &g_.kp1_w);
+    AddParameter("keypos.l1.bias", {d}, false, &w_.kp1_b, &g_.kp1_b);
+    AddParameter("keypos.act.weight", {1}, false, &w_.kp_act_w, &g_.kp_act_w);
+    AddParameter("keypos.l2.weight", {d, d}, true, &w_.kp2_w, &g_.kp2_w);
+    AddParameter("keypos.l2.bias", {d}, false, &w_.kp2_b, &g_.kp2_b);
   }
   for (int l = 0; l < config_.layers; ++l) {
     const std::string p = "layers." + std::to_string(l) + ".";
-    LayerParams& lp = layer_params_[l];
-    AddParameter(p + "ln1.weight", {d}, false, &lp.ln1_w, &lp.d_ln1_w);
-    AddParameter(p + "ln1.bias", {d}, false, &lp.ln1_b, &lp.d_ln1_b);
-    AddParameter(p + "ln2.weight", {d}, false, &lp.ln2_w, &lp.d_ln2_w);
-    AddParameter(p + "ln2.bias", {d}, false, &lp.ln2_b, &lp.d_ln2_b);
-    AddParameter(p + "qkv.weight", {3 * d, d}, true, &lp.qkv_w, &lp.d_qkv_w);
-    AddParameter(p + "qkv.bias", {3 * d}, false, &lp.qkv_b, &lp.d_qkv_b);
-    AddParameter(p + "o.weight", {d, d}, true, &lp.o_w, &lp.d_o_w);
-    AddParameter(p + "o.bias", {d}, false, &lp.o_b, &lp.d_o_b);
-    AddParameter(p + "f1.weight", {config_.d_ff, d}, true, &lp.f1_w, &lp.d_f1_w);
-    AddParameter(p + "f1.bias", {config_.d_ff}, false, &lp.f1_b, &lp.d_f1_b);
-    AddParameter(p + "f2.weight", {d, config_.d_ff}, true, &lp.f2_w, &lp.d_f2_w);
-    AddParameter(p + "f2.bias", {d}, false, &lp.f2_b, &lp.d_f2_b);
+    LayerWeights& lw = w_.layers[l];
+    LayerWeights& lg = g_.layers[l];
+    AddParameter(p + "ln1.weight", {d}, false, &lw.ln1_w, &lg.ln1_w);
+    AddParameter(p + "ln1.bias", {d}, false, &lw.ln1_b, &lg.ln1_b);
+    AddParameter(p + "ln2.weight", {d}, false, &lw.ln2_w, &lg.ln2_w);
+    AddParameter(p + "ln2.bias", {d}, false, &lw.ln2_b, &lg.ln2_b);
+    AddParameter(p + "qkv.weight", {3 * d, d}, true, &lw.qkv_w, &lg.qkv_w);
+    AddParameter(p + "qkv.bias", {3 * d}, false, &lw.qkv_b, &lg.qkv_b);
+    AddParameter(p + "o.weight", {d, d}, true, &lw.o_w, &lg.o_w);
+    AddParameter(p + "o.bias", {d}, false, &lw.o_b, &lg.o_b);
+    AddParameter(p + "f1.weight", {config_.d_ff, d}, true, &lw.f1_w, &lg.f1_w);
+    AddParameter(p + "f1.bias", {config_.d_ff}, false, &lw.f1_b, &lg.f1_b);
+    AddParameter(p + "f2.weight", {d, config_.d_ff}, true, &lw.f2_w, &lg.f2_w);
+    AddParameter(p + "f2.bias", {d}, false, &lw.f2_b, &lg.f2_b);
   }
-  AddParameter("ln.weight", {d}, false, &lnf_w_, &d_lnf_w_);
-  AddParameter("ln.bias", {d}, false, &lnf_b_, &d_lnf_b_);
-  AddParameter("out.weight", {config_.d_out, d}, true, &out_w_, &d_out_w_);
-  AddParameter("out.bias", {config_.d_out}, false, &out_b_, &d_out_b_);
+  AddParameter("ln.weight", {d}, false, &w_.lnf_w, &g_.lnf_w);
+  AddParameter("ln.bias", {d}, false, &w_.lnf_b, &g_.lnf_b);
+  AddParameter("out.weight", {config_.d_out, d}, true, &w_.out_w, &g_.out_w);
+  AddParameter("out.bias", {config_.d_out}, false, &w_.out_b, &g_.out_b);
 
   const size_t bytes = static_cast<size_t>(parameter_count_) * sizeof(float);
   values_ = cl::Buffer(rt.context(), bytes);
@@ -147,7 +149,7 @@ Tensor SilkModel::Forward(Arena& arena, const Tensor& input, int batch, int fram
   // The residual stream h, each step fused with the LayerNorm that reads it: h = GEMM + bias
   // (+ the residual) and LN(h) in one kernel (BiasResidualLayerNormForward).
   Tensor h = arena.Alloc({rows, d});
-  LinearNoBiasForward(*rt_, input, inp_w_, h);
+  LinearNoBiasForward(*rt_, input, w_.inp_w, h);
   Tensor embedding;
   if (config_.keypos) {
     // Raw (i - start keyframe, target - i) of every frame; the target is the window's last frame.
@@ -160,11 +162,11 @@ Tensor SilkModel::Forward(Arena& arena, const Tensor& input, int batch, int fram
     kp_in_ = arena.Alloc({rows, 2});
     Upload(*rt_, kp_in_, positions);
     kp_pre_ = arena.Alloc({rows, d});
-    LinearForward(*rt_, kp_in_, kp1_w_, kp1_b_, kp_pre_);
+    LinearForward(*rt_, kp_in_, w_.kp1_w, w_.kp1_b, kp_pre_);
     kp_act_ = arena.Alloc({rows, d});
-    PreluForward(*rt_, kp_pre_, kp_act_w_, kp_act_);
+    PreluForward(*rt_, kp_pre_, w_.kp_act_w, kp_act_);
     embedding = arena.Alloc({rows, d});
-    LinearForward(*rt_, kp_act_, kp2_w_, kp2_b_, embedding);
+    LinearForward(*rt_, kp_act_, w_.kp2_w, w_.kp2_b, embedding);
   }
   // h (holding x W^T) += lin_bias (+ residual); returns LN(h) and its saved statistics.
   auto stream_norm = [&](const Tensor& stream, const Tensor& lin_bias, const Tensor* residual,
@@ -179,33 +181,33 @@ Tensor SilkModel::Forward(Arena& arena, const Tensor& input, int batch, int fram
 
   acts_.resize(config_.layers);
   const Tensor* pending_residual = config_.keypos ? &embedding : nullptr;
-  Tensor pending_bias = inp_b_;
+  Tensor pending_bias = w_.inp_b;
   for (int l = 0; l < config_.layers; ++l) {
-    const LayerParams& lp = layer_params_[l];
+    const LayerWeights& lw = w_.layers[l];
     LayerActivations& a = acts_[l];
     a.h_in = h;
-    a.ln1 = stream_norm(h, pending_bias, pending_residual, lp.ln1_w, lp.ln1_b, &a.ln1_mean,
+    a.ln1 = stream_norm(h, pending_bias, pending_residual, lw.ln1_w, lw.ln1_b, &a.ln1_mean,
                         &a.ln1_rstd);
     a.qkv = arena.Alloc({rows, 3 * d});
-    LinearForward(*rt_, a.ln1, lp.qkv_w, lp.qkv_b, a.qkv);
+    LinearForward(*rt_, a.ln1, lw.qkv_w, lw.qkv_b, a.qkv);
     a.attended = attention_[l].Forward(arena, a.qkv, table, batch);
     // h_mid = h_in + o(attended), and ln2 = LN(h_mid).
     a.h_mid = arena.Alloc({rows, d});
-    LinearNoBiasForward(*rt_, a.attended, lp.o_w, a.h_mid);
-    a.ln2 = stream_norm(a.h_mid, lp.o_b, &a.h_in, lp.ln2_w, lp.ln2_b, &a.ln2_mean, &a.ln2_rstd);
+    LinearNoBiasForward(*rt_, a.attended, lw.o_w, a.h_mid);
+    a.ln2 = stream_norm(a.h_mid, lw.o_b, &a.h_in, lw.ln2_w, lw.ln2_b, &a.ln2_mean, &a.ln2_rstd);
     a.ff_act = arena.Alloc({rows, config_.d_ff});
-    LinearReluForward(*rt_, a.ln2, lp.f1_w, lp.f1_b, a.ff_act);
+    LinearReluForward(*rt_, a.ln2, lw.f1_w, lw.f1_b, a.ff_act);
     // h_out = h_mid + f2(ff_act): its bias and residual go with the next LayerNorm.
     h = arena.Alloc({rows, d});
-    LinearNoBiasForward(*rt_, a.ff_act, lp.f2_w, h);
-    pending_bias = lp.f2_b;
+    LinearNoBiasForward(*rt_, a.ff_act, lw.f2_w, h);
+    pending_bias = lw.f2_b;
     pending_residual = &a.h_mid;
   }
   final_in_ = h;
-  final_ln_ =
-      stream_norm(h, pending_bias, pending_residual, lnf_w_, lnf_b_, &final_mean_, &final_rstd_);
+  final_ln_ = stream_norm(h, pending_bias, pending_residual, w_.lnf_w, w_.lnf_b, &final_mean_,
+                          &final_rstd_);
   Tensor out = arena.Alloc({rows, config_.d_out});
-  LinearForward(*rt_, final_ln_, out_w_, out_b_, out);
+  LinearForward(*rt_, final_ln_, w_.out_w, w_.out_b, out);
   return out;
 }
 
@@ -217,38 +219,39 @@ void SilkModel::Backward(Arena& arena, const Tensor& d_output) {
   Zero(*rt_, TensorOver(grads_, 0, {parameter_count_}));
 
   Tensor d_ln = arena.Alloc({rows, d});
-  LinearBackward(*rt_, final_ln_, out_w_, d_output, &d_ln, d_out_w_, d_out_b_);
+  LinearBackward(*rt_, final_ln_, w_.out_w, d_output, &d_ln, g_.out_w, g_.out_b);
   Tensor dh = arena.Alloc({rows, d});
-  LayerNormBackward(*rt_, final_in_, lnf_w_, final_mean_, final_rstd_, d_ln, &dh, d_lnf_w_,
-                    d_lnf_b_);
+  LayerNormBackward(*rt_, final_in_, w_.lnf_w, final_mean_, final_rstd_, d_ln, &dh, g_.lnf_w,
+                    g_.lnf_b);
 
   Tensor d_ff = arena.Alloc({rows, config_.d_ff});
   Tensor d_attended = arena.Alloc({rows, d});
   for (int l = config_.layers - 1; l >= 0; --l) {
-    const LayerParams& lp = layer_params_[l];
+    const LayerWeights& lw = w_.layers[l];
+    const LayerWeights& lg = g_.layers[l];
     LayerActivations& a = acts_[l];
     // h_out = h_mid + f2(relu(f1(ln2(h_mid)))): dh is d h_out, and becomes d h_mid.
-    LinearBackward(*rt_, a.ff_act, lp.f2_w, dh, &d_ff, lp.d_f2_w, lp.d_f2_b);
-    LinearReluBackward(*rt_, a.ln2, lp.f1_w, a.ff_act, d_ff, d_ff, &d_ln, lp.d_f1_w, lp.d_f1_b);
-    LayerNormBackward(*rt_, a.h_mid, lp.ln2_w, a.ln2_mean, a.ln2_rstd, d_ln, &dh, lp.d_ln2_w,
-                      lp.d_ln2_b, /*accumulate=*/true);
+    LinearBackward(*rt_, a.ff_act, lw.f2_w, dh, &d_ff, lg.f2_w, lg.f2_b);
+    LinearReluBackward(*rt_, a.ln2, lw.f1_w, a.ff_act, d_ff, d_ff, &d_ln, lg.f1_w, lg.f1_b);
+    LayerNormBackward(*rt_, a.h_mid, lw.ln2_w, a.ln2_mean, a.ln2_rstd, d_ln, &dh, lg.ln2_w,
+                      lg.ln2_b, /*accumulate=*/true);
     // h_mid = h_in + o(attention(qkv(ln1(h_in)))): dh becomes d h_in.
-    LinearBackward(*rt_, a.attended, lp.o_w, dh, &d_attended, lp.d_o_w, lp.d_o_b);
+    LinearBackward(*rt_, a.attended, lw.o_w, dh, &d_attended, lg.o_w, lg.o_b);
     Arena::Mark scratch = arena.mark();
     Tensor d_qkv = attention_[l].Backward(arena, d_attended, d_table_);
-    LinearBackward(*rt_, a.ln1, lp.qkv_w, d_qkv, &d_ln, lp.d_qkv_w, lp.d_qkv_b);
+    LinearBackward(*rt_, a.ln1, lw.qkv_w, d_qkv, &d_ln, lg.qkv_w, lg.qkv_b);
     arena.Rewind(scratch);
-    LayerNormBackward(*rt_, a.h_in, lp.ln1_w, a.ln1_mean, a.ln1_rstd, d_ln, &dh, lp.d_ln1_w,
-                      lp.d_ln1_b, /*accumulate=*/true);
+    LayerNormBackward(*rt_, a.h_in, lw.ln1_w, a.ln1_mean, a.ln1_rstd, d_ln, &dh, lg.ln1_w, lg.ln1_b,
+                      /*accumulate=*/true);
   }
-  LinearBackward(*rt_, input_, inp_w_, dh, nullptr, d_inp_w_, d_inp_b_);
+  LinearBackward(*rt_, input_, w_.inp_w, dh, nullptr, g_.inp_w, g_.inp_b);
   if (config_.keypos) {
     // h = inp(x) + l2(PReLU(l1(positions))): the embedding's output gradient is dh too.
     Tensor d_act = arena.Alloc({rows, d});
-    LinearBackward(*rt_, kp_act_, kp2_w_, dh, &d_act, d_kp2_w_, d_kp2_b_);
+    LinearBackward(*rt_, kp_act_, w_.kp2_w, dh, &d_act, g_.kp2_w, g_.kp2_b);
     Tensor d_pre = arena.Alloc({rows, d});
-    PreluBackward(*rt_, kp_pre_, kp_act_w_, d_act, &d_pre, d_kp_act_w_);
-    LinearBackward(*rt_, kp_in_, kp1_w_, d_pre, nullptr, d_kp1_w_, d_kp1_b_);
+    PreluBackward(*rt_, kp_pre_, w_.kp_act_w, d_act, &d_pre, g_.kp_act_w);
+    LinearBackward(*rt_, kp_in_, w_.kp1_w, d_pre, nullptr, g_.kp1_w, g_.kp1_b);
   }
   relative_.Backward(arena, d_table_);
 }

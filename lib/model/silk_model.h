@@ -59,10 +59,17 @@ class SilkModel {
   void ImportWeights(const std::map<std::string, HostTensor>& weights);
 
  private:
-  struct LayerParams {
+  // The model's tensors, one struct used twice: the parameters (w_) and their gradients (g_),
+  // views of the two flat buffers values_ and grads_ at the same offsets. (The relative-position
+  // table holds its own pair, relative_.w and relative_.g.)
+  struct LayerWeights {
     Tensor ln1_w, ln1_b, qkv_w, qkv_b, o_w, o_b, ln2_w, ln2_b, f1_w, f1_b, f2_w, f2_b;
-    Tensor d_ln1_w, d_ln1_b, d_qkv_w, d_qkv_b, d_o_w, d_o_b, d_ln2_w, d_ln2_b, d_f1_w, d_f1_b,
-        d_f2_w, d_f2_b;
+  };
+  struct Weights {
+    Tensor inp_w, inp_b;
+    Tensor kp1_w, kp1_b, kp_act_w, kp2_w, kp2_b;  // --keypos only
+    std::vector<LayerWeights> layers;
+    Tensor lnf_w, lnf_b, out_w, out_b;
   };
   // What one layer's forward keeps for its backward (arena tensors).
   struct LayerActivations {
@@ -80,13 +87,9 @@ class SilkModel {
   std::vector<std::pair<Tensor*, Tensor*>> bindings_;  // member tensors to bind, ctor only
   int64_t parameter_count_ = 0;
 
-  Tensor inp_w_, inp_b_, d_inp_w_, d_inp_b_;
+  Weights w_, g_;
   RelativePositionTable relative_;
-  std::vector<LayerParams> layer_params_;
   std::vector<RelativeAttention> attention_;
-  Tensor lnf_w_, lnf_b_, out_w_, out_b_, d_lnf_w_, d_lnf_b_, d_out_w_, d_out_b_;
-  Tensor kp1_w_, kp1_b_, kp_act_w_, kp2_w_, kp2_b_, d_kp1_w_, d_kp1_b_, d_kp_act_w_, d_kp2_w_,
-      d_kp2_b_;
 
   // The last forward.
   int batch_ = 0, frames_ = 0;
