@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <string>
 
+#include "lib/compute/clblast_tuner.h"
 #include "lib/compute/clblast_tuning.h"
 #include "lib/compute/gemm.h"
 #include "lib/util/atomic_file.h"
@@ -224,3 +225,36 @@ TEST_F(TunedGemm, BatchedAttentionShapesMatchDoubleReference) {
 
 }  // namespace
 }  // namespace silk
+
+// silk tune reads CLBlast's tuner tables (lib/compute/clblast_tuner.h): the parameter names from
+// the "Parameters explored:" line, then the fastest row whose status is "results match".
+TEST(ClblastTuner, ParsesTheFastestMatchingRowOfATunerTable) {
+  using namespace silk::cl::tuner;
+  std::vector<std::string> names;
+  TunerBest best;
+  const std::vector<std::string> lines = {
+      "* Parameters explored: GEMMK MWG NWG KWG",
+      "|   ID | total |        param |      local      |      global     |       compiles |"
+      "         time | GFLOPS |            status |",
+      "|    1 |    24 |    0 16 16 32 |    8    8 |   64   64 |   OK     120 ms |"
+      "      2.50 ms |   12.5 | results match     |",
+      "|    2 |    24 |    0 32 32 32 |    8    8 |   64   64 |   OK     130 ms |"
+      "      1.25 ms |   25.0 | \x1b[32mresults match\x1b[0m |",
+      "|    3 |    24 |    0 64 64 32 |    8    8 |   64   64 |   OK     140 ms |"
+      "      0.50 ms |   99.0 | results differ    |",
+  };
+  for (const std::string& line : lines) ParseTunerLine(line, names, best, "test");
+  EXPECT_EQ(names, (std::vector<std::string>{"GEMMK", "MWG", "NWG", "KWG"}));
+  EXPECT_EQ(best.configurations, 2);  // the row whose results differ does not count
+  EXPECT_DOUBLE_EQ(best.gflops, 25.0);
+  EXPECT_EQ(best.parameters,
+            (std::map<std::string, size_t>{{"GEMMK", 0}, {"MWG", 32}, {"NWG", 32}, {"KWG", 32}}));
+}
+
+TEST(ClblastTuner, ShapeArgumentsNameTheShapeAndDevice) {
+  const std::vector<std::string> args = silk::cl::tuner::ShapeArgs({2624, 768, 256}, 1, 0, 0.5);
+  const std::vector<std::string> expected = {
+      "-platform", "1",   "-device", "0",   "-precision", "32",       "-m",    "2624",
+      "-n",        "768", "-k",      "256", "-fraction",  "0.500000", "-runs", "2"};
+  EXPECT_EQ(args, expected);
+}
