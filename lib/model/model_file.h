@@ -102,7 +102,9 @@ void CheckCompatible(const ModelMetadata& meta, const nlohmann::json& skeleton,
 // ---- Resume file: format "silk-resume" (optimiser state for `silk train --resume`) ----
 
 inline constexpr const char* kResumeFormat = "silk-resume";
-inline constexpr int kResumeFormatVersion = 1;
+// 2: the weights and statistics are in the model file the resume file names (lib/train/
+// checkpoint.h); 1 (still read): they were in the resume file.
+inline constexpr int kResumeFormatVersion = 2;
 
 struct ResumeFile {
   int64_t step = 0;

@@ -1,5 +1,5 @@
 # Training: the corpus of BVH takes, windows, batches, the sampler, the loop, checkpoints, MPI.
-add_library(silk_train STATIC corpus.cpp trainer.cpp distributed.cpp)
+add_library(silk_train STATIC corpus.cpp checkpoint.cpp trainer.cpp distributed.cpp)
 target_link_libraries(silk_train PUBLIC silk_model)
 if(MPI_CXX_FOUND)
   target_link_libraries(silk_train PRIVATE MPI::MPI_CXX)

@@ -122,7 +122,6 @@ TrainResult TrainRank(const TrainOptions& o, const ProcessGroup& group, bool* se
 
 }  // namespace
 
-std::string ResumePathOf(const std::string& model_path) { return model_path + ".resume"; }
 std::string LogPathOf(const std::string& model_path) { return model_path + ".log.csv"; }
 std::string CachePathOf(const std::string& model_path) { return model_path + ".cache"; }
 

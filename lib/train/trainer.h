@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "lib/model/silk_model.h"
+#include "lib/train/checkpoint.h"
 #include "lib/train/corpus.h"
 
 namespace silk {
@@ -55,7 +56,6 @@ struct TrainResult {
 TrainResult Train(const TrainOptions& options);
 
 // The paths next to the model.
-std::string ResumePathOf(const std::string& model_path);
 std::string LogPathOf(const std::string& model_path);
 std::string CachePathOf(const std::string& model_path);
 

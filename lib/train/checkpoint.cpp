@@ -1,0 +1,105 @@
+#include "lib/train/checkpoint.h"
+
+#include <cinttypes>
+#include <cstdio>
+#include <filesystem>
+#include <system_error>
+
+#include "lib/util/error.h"
+
+namespace silk {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string Hex(uint64_t value) {
+  char text[17];
+  std::snprintf(text, sizeof text, "%016" PRIx64, value);
+  return text;
+}
+
+bool IsModelTensor(const std::string& name) {
+  return name.rfind("adam.", 0) != 0;  // weights.* of version 1 are renamed before the check
+}
+
+}  // namespace
+
+std::string ResumePathOf(const std::string& model_path) { return model_path + ".resume"; }
+std::string NextModelPathOf(const std::string& model_path) { return model_path + ".next"; }
+
+uint64_t TensorsChecksum(const std::map<std::string, HostTensor>& tensors) {
+  uint64_t hash = Fnv1a64(nullptr, 0);
+  for (const auto& [name, tensor] : tensors) {
+    hash = Fnv1a64(name.data(), name.size() + 1, hash);  // with the terminating 0
+    for (int64_t d : tensor.shape) hash = Fnv1a64(&d, sizeof d, hash);
+    hash = Fnv1a64(tensor.data.data(), tensor.data.size() * sizeof(float), hash);
+  }
+  return hash;
+}
+
+void SaveCheckpoint(const std::string& model_path, const ModelFile& model, ResumeFile resume) {
+  for (const auto& [name, tensor] : resume.tensors)
+    if (IsModelTensor(name))
+      throw Error("internal: resume state holds the model tensor '" + name + "'");
+  resume.state["model_checksum"] = Hex(TensorsChecksum(model.tensors));
+  const std::string next = NextModelPathOf(model_path);
+  SaveModelFile(next, model);
+  SaveResumeFile(ResumePathOf(model_path), resume);
+  std::error_code error;
+  fs::rename(next, model_path, error);
+  if (error) throw Error("cannot rename " + next + " to " + model_path + ": " + error.message());
+}
+
+Checkpoint LoadCheckpoint(const std::string& model_path) {
+  const std::string resume_path = ResumePathOf(model_path);
+  Checkpoint checkpoint;
+  checkpoint.resume = LoadResumeFile(resume_path);
+  ResumeFile& resume = checkpoint.resume;
+  if (!resume.state.contains("model_checksum")) {
+    // Version 1: the weights ("weights.NAME") and the statistics are in the resume file.
+    std::map<std::string, HostTensor> optimiser;
+    for (auto& [name, tensor] : resume.tensors) {
+      if (name.rfind("weights.", 0) == 0)
+        checkpoint.model.tensors[name.substr(8)] = std::move(tensor);
+      else if (name.rfind("norm.", 0) == 0)
+        checkpoint.model.tensors[name] = std::move(tensor);
+      else
+        optimiser[name] = std::move(tensor);
+    }
+    resume.tensors = std::move(optimiser);
+    if (checkpoint.model.tensors.empty())
+      throw Error(resume_path + ": holds neither weights nor the checksum of a model file");
+    return checkpoint;
+  }
+  const std::string wanted = resume.state.at("model_checksum").get<std::string>();
+  const std::string next = NextModelPathOf(model_path);
+  if (fs::exists(model_path)) {
+    checkpoint.model = LoadModelFile(model_path);
+    if (Hex(TensorsChecksum(checkpoint.model.tensors)) == wanted) {
+      std::error_code ignored;
+      fs::remove(next, ignored);  // a checkpoint that died before its resume file was written
+      return checkpoint;
+    }
+  }
+  if (fs::exists(next)) {
+    ModelFile pending = LoadModelFile(next);
+    if (Hex(TensorsChecksum(pending.tensors)) == wanted) {
+      // Killed between the resume file and the rename: finish the checkpoint.
+      std::error_code error;
+      fs::rename(next, model_path, error);
+      if (error)
+        throw Error("cannot rename " + next + " to " + model_path + ": " + error.message());
+      checkpoint.model = std::move(pending);
+      return checkpoint;
+    }
+  }
+  throw Error(resume_path + " (step " + std::to_string(resume.step) +
+              ") belongs to other weights than " + model_path +
+              (fs::exists(model_path)
+                   ? " (step " + std::to_string(checkpoint.model.meta.training_step) + ")"
+                   : std::string(" (missing)")) +
+              ": the two files are not one checkpoint");
+}
+
+}  // namespace silk
