@@ -102,7 +102,7 @@ __kernel void relative_softmax_backward(__global float* d_probs, const int d_pro
   }
 }
 
-// The two softmax kernels above with one work-group per query row (for GPUs; lib/row_layout.h):
+// The two softmax kernels above with one work-group per query row (for GPUs; lib/compute/row_layout.h):
 // item l of the group's L items handles keys j = l, l + L, ... (coalesced), and the row's max
 // and sums meet in group_max / group_sum (common.cl, the prelude; deterministic for a given
 // L). `scratch`: L floats at least.

@@ -4,7 +4,7 @@
 // MR x NR block of C in MR * NV float16 accumulators (registers), reading one MR-row strip of
 // op(A) and one NR-column panel of op(B) over k. NR = 16 * NV.
 //
-// Specialised by prepended #defines (lib/gemm_cpu.cpp): MR (rows per block), NV (float16 vectors
+// Specialised by prepended #defines (lib/compute/gemm_cpu.cpp): MR (rows per block), NV (float16 vectors
 // per row of a block). Strides are in floats. See docs/runtime.md, "GEMM backends".
 
 #ifndef MR

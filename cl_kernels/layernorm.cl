@@ -1,7 +1,7 @@
 // LayerNorm over the last dimension: y = (x - mean) * rstd * gain + bias, rstd = 1/sqrt(var + LAYERNORM_EPS)
 // with the biased variance (as torch.nn.LayerNorm).
 //
-// Two layouts (lib/row_layout.h), the same arguments:
+// Two layouts (lib/compute/row_layout.h), the same arguments:
 // - *_forward, *_backward_input: one work-item per row with plain loops and no barriers (on
 //   PoCL's CPU device every barrier splits a work-group into separate loops, which made per-row
 //   work-groups ~100x slower). Loops read 8 consecutive floats at a time (vload8 needs only

@@ -8,7 +8,7 @@
 // that get weight decay (weight matrices), 0 otherwise.
 
 #define SUMSQ_GROUP 256
-#ifndef ADAMW_CHUNK  // elements per work-item of adamw_step, prepended by lib/optimizer.cpp
+#ifndef ADAMW_CHUNK  // elements per work-item of adamw_step, prepended by lib/compute/optimizer.cpp
 #error "ADAMW_CHUNK must be defined"
 #endif
 

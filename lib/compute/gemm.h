@@ -1,6 +1,7 @@
 #pragma once
 
-// CLBlast GEMMs on row-major tensors. Each operand is a 2-D tensor (or 3-D for the batched form)
+// GEMMs on row-major tensors, by one of two backends (CLBlast, or silk's CPU kernels; see
+// ResolveGemmBackend below). Each operand is a 2-D tensor (or 3-D for the batched form)
 // whose last stride is 1; its row stride (strides[rank-2]) is the leading dimension, so a
 // column Slice of a wider matrix works without a copy. CLBlast errors throw silk::Error naming
 // the routine, the status and the shapes. The first call on a device applies the tuned CLBlast
