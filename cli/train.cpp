@@ -46,6 +46,10 @@ int RunTrain(const Args& args) {
                                                                 "free size: feed-forward width")(
       "batch", po::value(&o.batch)->default_value(o.batch),
       "windows per batch (under mpirun: per rank)")(
+      "shard", po::value(&o.shard)->default_value(o.shard),
+      "windows per gradient shard: a batch is computed in shards of at most this many windows "
+      "whose gradients are summed in a fixed order (N ranks of B = one process of N x B, bit "
+      "for bit, when both use the same shard size)")(
       "steps", po::value(&o.steps)->default_value(o.steps), "total optimiser steps")(
       "warmup", po::value(&o.warmup)->default_value(o.warmup), "Noam warm-up steps")(
       "lr-factor", po::value(&o.lr_factor)->default_value(o.lr_factor),

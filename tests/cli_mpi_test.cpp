@@ -1,5 +1,6 @@
 // mpirun -np 2 silk train (docs/training.md, "Several devices"): two ranks of half the batch
-// train the same weights and loss curve as one process of the whole batch, resume works from a
+// train the same weights and loss curve as one process of the whole batch, bit for bit (also
+// three ranks, and shard trees that span ranks), resume works from a
 // checkpoint of either rank count, a SIGINT on one rank stops both with one checkpoint, a rank
 // that dies ends the job, bad input gives one error line. Real LaFAN1 takes, the tiny preset.
 // Skipped when silk was built without MPI (no libopenmpi-dev).
@@ -108,23 +109,17 @@ double WorstRelativeDifference(const std::string& a_path, const std::string& b_p
   return largest;
 }
 
-// Rows of the two logs: the same steps; loss and validation loss within `tolerance` relative,
-// `early_tolerance` up to step `early_steps`, where the gradient norms are compared too; printed.
-void ExpectSameLossCurve(const std::string& a_model, const std::string& b_model, double tolerance,
-                         double early_tolerance = 1e-5, int early_steps = 25) {
+// The two logs have the same rows, and the same loss, validation loss and position error, lr
+// and gradient norm in each, to every printed digit (not samples/s and elapsed seconds).
+// Printed.
+void ExpectSameLossCurve(const std::string& a_model, const std::string& b_model) {
   const CsvTable a = ReadCsvTable(a_model + ".log.csv"), b = ReadCsvTable(b_model + ".log.csv");
   ASSERT_EQ(a.rows.size(), b.rows.size());
   ASSERT_FALSE(a.rows.empty());
   for (size_t i = 0; i < a.rows.size(); ++i) {
-    EXPECT_EQ(a.rows[i][0], b.rows[i][0]);
-    const bool early = a.rows[i][0] <= early_steps;
-    for (int column : {1, 2, 5}) {  // loss, validation_loss, grad_norm (4 decimals)
-      if (column == 5 && !early) continue;
-      const double allowed = (early ? early_tolerance : tolerance) * std::abs(b.rows[i][column]) +
-                             (column == 5 ? 1e-4 : 0.0);
-      EXPECT_NEAR(a.rows[i][column], b.rows[i][column], allowed)
-          << "step " << a.rows[i][0] << " column " << column;
-    }
+    for (int column = 0; column <= 5; ++column)
+      EXPECT_EQ(a.rows[i][column], b.rows[i][column])
+          << "step " << a.rows[i][0] << " column " << a.columns[column];
     std::printf("step %3.0f  loss %.6f / %.6f  validation %.6f / %.6f\n", a.rows[i][0],
                 a.rows[i][1], b.rows[i][1], a.rows[i][2], b.rows[i][2]);
   }
@@ -147,49 +142,75 @@ TEST(CliMpi, TwoRanksOfBatch32EqualOneProcessOfBatch64) {
   const std::string args = Data() + "--steps 50 ";
   Result r = Train(0, args + "--batch 64 -o " + one, "one");
   ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(Count(r.err, "2 gradient shards of 32 windows"), 1) << r.err;
   r = Train(2, args + "--batch 32 -o " + two, "two");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   // Rank 0 alone prints; the weights were the same at the checkpoint; the exchange was timed.
   EXPECT_EQ(Count(r.err, "silk train: done: 50 steps"), 1) << r.err;
-  EXPECT_EQ(Count(r.err, "2 ranks of batch 32 (64 windows a step)"), 1) << r.err;
+  EXPECT_EQ(Count(r.err, "2 ranks of batch 32 (64 windows a step); 2 gradient shards of 32"), 1)
+      << r.err;
   EXPECT_EQ(Count(r.err, "2 ranks: all-reduce "), 1) << r.err;
   EXPECT_EQ(Count(r.err, "waiting for the slower rank"), 1) << r.err;
   EXPECT_EQ(Count(r.err, "differ"), 0) << r.err;
   std::string worst;
   const double relative = WorstRelativeDifference(two, one, &worst);
   std::printf("worst tensor %s: |two - one| / |one| = %.3g\n", worst.c_str(), relative);
-  // Not 1e-5: the ranks add their halves of each gradient sum in another order than one GEMM
-  // over the whole batch (float rounding, ~1e-7), and 50 AdamW steps at the tiny preset's
-  // learning rate (1.4e-2 at its peak) amplify that; one process with the other GEMM backend
-  // differs from itself more (docs/training.md, "Several devices"). Measured here: 4.1e-3.
-  EXPECT_LT(relative, 1e-2) << worst;
-  // The loss curves: the same to 1e-5 for the first 25 steps (gradient norms too), to 1e-3
-  // after.
-  ExpectSameLossCurve(two, one, 1e-3);
+  // The issue asks for 1e-5; the shards make it exact: both runs compute the same two shards
+  // of 32 windows and add their gradients once (lib/train/shards.h).
+  EXPECT_LE(relative, 1e-5) << worst;
+  EXPECT_EQ(relative, 0.0) << worst;
+  ExpectSameLossCurve(two, one);
 }
 
 TEST(CliMpi, ResumeWithTwoRanksFromOneAndWithOneFromTwo) {
   SKIP_WITHOUT_MPI();
   const std::string whole = FreshModel("whole"), up = FreshModel("up"), down = FreshModel("down");
-  const std::string args = Data() + "--batch 16 ";
+  // Shards of 8 windows: 1 x 16 and 2 x 8 are the same run (one process sums two shards).
+  const std::string args = Data() + "--shard 8 --batch 16 ";
+  const std::string half = Data() + "--shard 8 --batch 8 ";
   Result r = Train(0, args + "--steps 20 -o " + whole, "whole");
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  // 1 rank of 16, then 2 ranks of 8 (the same global batch, so the same run).
+  // 1 rank of 16, then 2 ranks of 8.
   ASSERT_EQ(Train(0, args + "--steps 10 -o " + up, "up-1").exit_code, 0);
-  r = Train(2, Data() + "--batch 8 --steps 20 --resume -o " + up, "up-2");
+  r = Train(2, half + "--steps 20 --resume -o " + up, "up-2");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_EQ(Count(r.err, "resuming"), 1) << r.err;
   // 2 ranks of 8, then 1 rank of 16.
-  ASSERT_EQ(Train(2, Data() + "--batch 8 --steps 10 -o " + down, "down-1").exit_code, 0);
+  ASSERT_EQ(Train(2, half + "--steps 10 -o " + down, "down-1").exit_code, 0);
   r = Train(0, args + "--steps 20 --resume -o " + down, "down-2");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   for (const std::string& model : {up, down}) {
     std::string worst;
     const double relative = WorstRelativeDifference(model, whole, &worst);
     std::printf("%s: worst tensor %s, relative %.3g\n", model.c_str(), worst.c_str(), relative);
-    EXPECT_LT(relative, 1e-2) << model << " " << worst;  // as above
+    EXPECT_EQ(relative, 0.0) << model << " " << worst;
     EXPECT_EQ(ModelStep(model), 20);
-    ExpectSameLossCurve(model, whole, 1e-3, 1e-5, 10);
+    ExpectSameLossCurve(model, whole);
+  }
+}
+
+TEST(CliMpi, ThreeRanksAndShardTreesThatSpanRanks) {
+  SKIP_WITHOUT_MPI();
+  // 48 windows a step in 6 shards of 8: one process sums all 6 on its device; 2 ranks sum 3
+  // each (rank 0 the tree nodes 0-1 and 2, rank 1 nodes 3 and 4-5; rank 0 adds the four); 3
+  // ranks 2 each. Not MPI_Allreduce: the same bits for every rank count.
+  const std::string one = FreshModel("six-1"), two = FreshModel("six-2"),
+                    three = FreshModel("six-3");
+  const std::string args = Data() + "--shard 8 --steps 10 ";
+  Result r = Train(0, args + "--batch 48 -o " + one, "six-1");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = Train(2, args + "--batch 24 -o " + two, "six-2");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = Train(3, args + "--batch 16 -o " + three, "six-3");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(Count(r.err, "3 ranks of batch 16 (48 windows a step); 6 gradient shards of 8"), 1)
+      << r.err;
+  for (const std::string& model : {two, three}) {
+    std::string worst;
+    const double relative = WorstRelativeDifference(model, one, &worst);
+    std::printf("%s: worst tensor %s, relative %.3g\n", model.c_str(), worst.c_str(), relative);
+    EXPECT_EQ(relative, 0.0) << model << " " << worst;
+    ExpectSameLossCurve(model, one);
   }
 }
 

@@ -1,5 +1,6 @@
 #include "lib/train/distributed.h"
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 
@@ -85,6 +86,16 @@ void ProcessGroup::Sum(double* data, size_t count) const {
   if (distributed())
     MPI_Allreduce(MPI_IN_PLACE, data, int(count), MPI_DOUBLE, MPI_SUM, MPI_COMM_WORLD);
 }
+void ProcessGroup::Gather(const float* mine, const std::vector<size_t>& counts, float* all) const {
+  if (!distributed()) {
+    std::copy(mine, mine + counts.at(0), all);
+    return;
+  }
+  std::vector<int> sizes(counts.begin(), counts.end()), offsets(counts.size(), 0);
+  for (size_t r = 1; r < counts.size(); ++r) offsets[r] = offsets[r - 1] + sizes[r - 1];
+  MPI_Gatherv(mine, sizes.at(rank_), MPI_FLOAT, all, sizes.data(), offsets.data(), MPI_FLOAT, 0,
+              MPI_COMM_WORLD);
+}
 void ProcessGroup::Broadcast(double* data, size_t count) const {
   if (distributed()) MPI_Bcast(data, int(count), MPI_DOUBLE, 0, MPI_COMM_WORLD);
 }
@@ -123,6 +134,9 @@ void ProcessGroup::AbortJob(const std::string& message) const {
 
 void ProcessGroup::Sum(float*, size_t) const {}
 void ProcessGroup::Sum(double*, size_t) const {}
+void ProcessGroup::Gather(const float* mine, const std::vector<size_t>& counts, float* all) const {
+  std::copy(mine, mine + counts.at(0), all);
+}
 void ProcessGroup::Broadcast(double*, size_t) const {}
 void ProcessGroup::Broadcast(float*, size_t) const {}
 void ProcessGroup::Barrier() const {}

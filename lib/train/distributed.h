@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace silk {
 
@@ -33,9 +34,13 @@ class ProcessGroup {
   int local_size() const { return local_size_; }
   bool distributed() const { return size_ > 1; }
 
-  // Element-wise sums over the ranks, in place (MPI_Allreduce); every rank gets the same bits.
+  // Element-wise sums over the ranks, in place (MPI_Allreduce); every rank gets the same bits,
+  // but the order of the additions is MPI's (the gradients use Gather and lib/train/shards.h).
   void Sum(float* data, size_t count) const;
   void Sum(double* data, size_t count) const;
+  // Rank 0 gets every rank's floats, in rank order: rank r sends counts[r] floats from `mine`,
+  // rank 0 receives them all into `all` (the sum of counts; ignored on other ranks). MPI_Gatherv.
+  void Gather(const float* mine, const std::vector<size_t>& counts, float* all) const;
   // Rank 0's values on every rank (MPI_Bcast).
   void Broadcast(double* data, size_t count) const;
   void Broadcast(float* data, size_t count) const;

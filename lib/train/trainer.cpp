@@ -19,6 +19,7 @@
 #include "lib/compute/optimizer.h"
 #include "lib/model/model_io.h"
 #include "lib/train/distributed.h"
+#include "lib/train/shards.h"
 #include "lib/util/atomic_file.h"
 #include "lib/util/error.h"
 
@@ -118,7 +119,656 @@ void BroadcastNormalisation(const ProcessGroup& group, Normalisation* norm) {
   }
 }
 
-TrainResult TrainRank(const TrainOptions& o, const ProcessGroup& group, bool* set_up);
+// One rank's training run, in the order it happens (read top to bottom, like llm.c's loop):
+//   SetUp:   the options, the data (files, corpus, windows, model sizes), the device, model and
+//            optimiser, then the resume file or fresh normalisation statistics. Bad input fails
+//            here, on every rank alike.
+//   Prepare: the statistics shared by the ranks, the first progress line, the log, the memory
+//            plan, the validation batches.
+//   Loop:    every step trains on the step's shards (TrainStep), then validates, logs and
+//            checkpoints at their intervals; a stop request ends it with a checkpoint.
+class TrainingRun {
+ public:
+  TrainingRun(const TrainOptions& o, const ProcessGroup& group)
+      : o_(o), group_(group), lead_(group.rank() == 0) {}
+
+  void SetUp();
+  void Prepare();
+  TrainResult Loop();
+
+ private:
+  // ---- Set-up ----
+  void CheckOptions() const;
+  void LoadData();
+  void CreateModel();
+  void Resume();
+  void StartFresh();
+  // ---- Before the first step ----
+  void OpenLog();
+  void PlanMemory();
+  void MakeValidationBatches();
+  // ---- The step ----
+  bool TrainStep();
+  void SumShards(const std::vector<WindowRef>& windows, int missing, ShardRange node, int depth);
+  void RunShard(const std::vector<WindowRef>& windows, int missing, int shard);
+  Tensor RunModel(int frames, bool backward, int loss_windows);
+  bool SumOverRanks(const std::vector<WindowRef>& windows, int missing);
+  // ---- Validation, log, checkpoints ----
+  void Validate();
+  void LogRow();
+  void Checkpoint();
+  void ConfirmIdenticalWeights();
+  void WriteCheckpoint();
+  void SayDone();
+  void Say(const std::string& line) const {
+    if (!o_.quiet && lead_) std::cerr << "silk train: " << line << "\n";
+  }
+
+  const TrainOptions& o_;
+  const ProcessGroup& group_;
+  const bool lead_;  // rank 0: prints, logs, validates and checkpoints
+  std::optional<OutputLock> lock_;
+  std::string resume_path_;
+
+  // Data.
+  Clock::time_point data_start_;
+  std::vector<std::string> files_;
+  CorpusLoadStats load_stats_;
+  TrainingCorpus corpus_;
+  TakeSplit split_;
+  int window_length_ = 0;
+  std::vector<WindowRef> train_windows_, validation_windows_;
+  int joints_ = 0;
+  ModelConfig config_;
+  nlohmann::json training_options_, skeleton_json_, layout_json_;
+
+  // Shards (lib/train/shards.h): this rank's batch is shards_per_rank_ shards of shard_ windows.
+  int global_batch_ = 0;  // windows per optimiser step, all ranks
+  int shard_ = 0, shards_per_rank_ = 0, total_shards_ = 0;
+
+  // Device, model, optimiser, data order.
+  std::optional<cl::Runtime> rt_;
+  std::optional<SilkModel> model_;
+  std::optional<AdamW> optimiser_;
+  std::optional<WindowSampler> sampler_;
+  std::mt19937_64 rng_;
+  Normalisation norm_;
+
+  // State carried by the resume file.
+  int64_t step_ = 0;
+  // The last validation (logged in every row until the next) and the training time before
+  // this run.
+  double validation_loss_ = -1, validation_position_ = -1, elapsed_before_ = 0;
+
+  // Buffers: one shard's inputs and targets, the loss, the partial sums of the shard tree.
+  std::optional<Arena> arena_;
+  Tensor inputs_, targets_, loss_, loss_sum_, loss_slots_;
+  std::vector<Tensor> gradient_slots_;
+  std::vector<Batch> validation_batches_;
+  std::ofstream log_;
+
+  // Several ranks: this rank's tree nodes, the floats each rank sends, the exchange buffers.
+  std::vector<ShardRange> my_nodes_;
+  std::vector<size_t> node_counts_, send_counts_;
+  std::vector<float> send_, gathered_, summed_;
+  double allreduce_seconds_ = 0, wait_seconds_ = 0, copy_seconds_ = 0;
+
+  // The loop.
+  Clock::time_point start_ = Clock::now(), interval_start_;
+  int64_t first_step_ = 0, interval_steps_ = 0;
+  double lr_ = 0;
+  TrainResult result_;
+};
+
+// ---- Set-up ----
+
+void TrainingRun::SetUp() {
+  namespace fs = std::filesystem;
+  CheckOptions();
+  // One run per output at a time (issue 15, D6): held until Train returns, by rank 0, the one
+  // process of a job that writes the output (the other ranks would find it taken).
+  if (lead_) {
+    lock_.emplace(o_.out);
+    // Temporaries a kill -9 left next to the model and in the cache (D5).
+    const fs::path parent = fs::path(o_.out).parent_path();
+    SweepStaleTemporaries(parent.empty() ? "." : parent.string());
+    SweepStaleTemporaries(CachePathOf(o_.out));
+  }
+  resume_path_ = ResumePathOf(o_.out);
+  if (o_.resume && !fs::exists(resume_path_))
+    throw Error("--resume: no checkpoint " + resume_path_ + " to resume from");
+  LoadData();
+  CreateModel();
+  if (o_.resume)
+    Resume();
+  else
+    StartFresh();
+  group_.Agree("");  // every rank is set up: the errors of bad input are behind
+}
+
+void TrainingRun::CheckOptions() const {
+  CheckDataOptions(o_.data_options);
+  if (o_.batch < 1) throw Error("--batch must be at least 1");
+  if (o_.shard < 1) throw Error("--shard must be at least 1");
+  if (o_.steps < 1) throw Error("--steps must be at least 1");
+  for (auto [name, value] : {std::pair<const char*, int64_t>{"--warmup", o_.warmup},
+                             {"--checkpoint-every", o_.checkpoint_every},
+                             {"--log-every", o_.log_every},
+                             {"--validate-every", o_.validate_every}})
+    if (value < 1)
+      throw Error(std::string(name) + " must be at least 1, not " + std::to_string(value));
+  if (o_.validation_windows < 0) throw Error("--validation-windows must not be negative");
+}
+
+void TrainingRun::LoadData() {
+  data_start_ = Clock::now();
+  files_ = SelectBvhFiles(o_.data, o_.subjects);
+  if (group_.distributed()) {
+    // Each rank first fills the feature cache for its share of the files (entries are written
+    // atomically), so that every file is parsed once, in parallel; then all load from the cache.
+    std::vector<std::string> share;
+    for (size_t i = group_.rank(); i < files_.size(); i += group_.size())
+      share.push_back(files_[i]);
+    if (!share.empty()) LoadTrainingCorpus(share, CachePathOf(o_.out), o_.data_options);
+    group_.Agree("");
+  }
+  corpus_ = LoadTrainingCorpus(files_, CachePathOf(o_.out), o_.data_options, &load_stats_);
+  split_ = SplitTakes(corpus_, o_.validation_takes);
+  window_length_ = WindowLengthFor(o_.data_options.max_missing);
+  train_windows_ =
+      MakeWindows(corpus_, split_.train, o_.data_options.window_offset, window_length_);
+  if (train_windows_.empty())
+    throw Error("no training windows: every training take is shorter than " +
+                std::to_string(window_length_) + " frames");
+  const std::vector<WindowRef> all =
+      MakeWindows(corpus_, split_.validation, o_.data_options.window_offset, window_length_);
+  const size_t keep = std::min(all.size(), static_cast<size_t>(o_.validation_windows));
+  for (size_t i = 0; i < keep; ++i) validation_windows_.push_back(all[i * all.size() / keep]);
+
+  joints_ = corpus_.skeleton.joint_count();
+  config_ = o_.sizes;
+  config_.d_in = InputFeatureCount(joints_, o_.data_options);
+  config_.d_out = OutputFeatureCount(joints_, o_.data_options);
+  config_.keypos = o_.data_options.keyframe_position;
+  config_.Validate();
+
+  global_batch_ = o_.batch * group_.size();
+  shard_ = ShardWindows(o_.batch, o_.shard);
+  shards_per_rank_ = o_.batch / shard_;
+  total_shards_ = shards_per_rank_ * group_.size();
+
+  training_options_ = {{"batch", o_.batch},
+                       {"steps", o_.steps},
+                       {"warmup", o_.warmup},
+                       {"lr_factor", o_.lr_factor},
+                       {"seed", o_.seed},
+                       {"window_offset", o_.data_options.window_offset},
+                       {"max_missing", o_.data_options.max_missing},
+                       {"subjects", FormatSubjectList(o_.subjects)},
+                       {"files", files_.size()},
+                       {"train_windows", train_windows_.size()},
+                       {"validation_windows", validation_windows_.size()}};
+  nlohmann::json validation_names = nlohmann::json::array();
+  for (int t : split_.validation) validation_names.push_back(corpus_.takes[t].name);
+  training_options_["validation_takes"] = validation_names;
+  skeleton_json_ = SkeletonJson(corpus_.skeleton);
+  layout_json_ = FeatureLayoutJson(corpus_.skeleton, corpus_.rig, o_.data_options);
+}
+
+void TrainingRun::CreateModel() {
+  rt_.emplace(cl::SelectDeviceForRank(o_.device, group_.local_rank()));
+  model_.emplace(*rt_, config_);
+  model_->Initialize(o_.seed);
+  optimiser_.emplace(*rt_, model_->OptimizerParameters());
+  sampler_.emplace(train_windows_, o_.seed);
+  rng_.seed(o_.seed * 0x9E3779B97F4A7C15ULL + 1);
+}
+
+void TrainingRun::Resume() {
+  ResumeFile resume = LoadResumeFile(resume_path_);
+  const nlohmann::json& s = resume.state;
+  if (s.at("config") != ModelConfigJson(config_))
+    throw Error(resume_path_ + " is for a model of other sizes: " + s.at("config").dump() +
+                " (this run: " + ModelConfigJson(config_).dump() + ")");
+  if (s.at("feature_layout") != layout_json_)
+    throw Error(resume_path_ + " was trained with another feature layout or skeleton");
+  std::map<std::string, HostTensor> weights;
+  for (auto& [name, t] : resume.tensors)
+    if (name.rfind("weights.", 0) == 0) weights[name.substr(8)] = t;
+  model_->ImportWeights(weights);
+  optimiser_->LoadState(resume.tensors.at("adam.m").data, resume.tensors.at("adam.v").data,
+                        resume.step);
+  // A checkpoint from before --max-missing existed was trained with the design's 30.
+  const int resumed_max_missing = s.value("max_missing", kMaxMissing);
+  if (resumed_max_missing == o_.data_options.max_missing) {
+    sampler_->Seek({s.at("sampler_epoch").get<uint64_t>(), s.at("sampler_index").get<uint64_t>()});
+  } else {
+    // Other windows, so the saved position means nothing: start the next epoch of these.
+    sampler_->Seek({s.at("sampler_epoch").get<uint64_t>() + 1, 0});
+    Say("the checkpoint was trained with --max-missing " + std::to_string(resumed_max_missing) +
+        "; going on with " + std::to_string(o_.data_options.max_missing) + " (" +
+        std::to_string(window_length_) + "-frame windows, a new epoch)");
+  }
+  std::istringstream(s.at("rng").get<std::string>()) >> rng_;
+  auto vec = [&](const char* name) {
+    const auto& d = resume.tensors.at(name).data;
+    return std::vector<double>(d.begin(), d.end());
+  };
+  norm_.input_mean = vec(kNormInputMean);
+  norm_.input_std = vec(kNormInputStd);
+  norm_.output_mean = vec(kNormOutputMean);
+  norm_.output_std = vec(kNormOutputStd);
+  step_ = resume.step;
+  validation_loss_ = s.value("validation_loss", -1.0);
+  validation_position_ = s.value("validation_position_error", -1.0);
+  elapsed_before_ = s.value("elapsed_seconds", 0.0);
+  Say("resuming " + resume_path_ + " at step " + std::to_string(step_));
+}
+
+void TrainingRun::StartFresh() {
+  if (std::filesystem::exists(resume_path_))
+    throw Error(resume_path_ +
+                " exists: pass --resume to continue that run, or remove it to "
+                "start over");
+  if (!lead_) return;  // the others get these statistics from rank 0 (Prepare)
+  norm_ = ComputeNormalisation(corpus_, train_windows_, o_.data_options);
+  // The model and resume files hold float32 statistics: train with exactly those, so that a
+  // resumed run (and inference) normalises with the same numbers as this one.
+  for (std::vector<double>* v :
+       {&norm_.input_mean, &norm_.input_std, &norm_.output_mean, &norm_.output_std})
+    for (double& x : *v) x = static_cast<float>(x);
+}
+
+// ---- Before the first step ----
+
+void TrainingRun::Prepare() {
+  if (!o_.resume) BroadcastNormalisation(group_, &norm_);
+  training_options_["batch"] = global_batch_;
+  training_options_["shard"] = shard_;
+  if (group_.distributed()) training_options_["ranks"] = group_.size();
+  std::string ranks, shards;
+  if (group_.distributed())
+    ranks = "; " + std::to_string(group_.size()) + " ranks of batch " + std::to_string(o_.batch) +
+            " (" + std::to_string(global_batch_) + " windows a step)";
+  if (total_shards_ > 1)
+    shards = "; " + std::to_string(total_shards_) + " gradient shards of " +
+             std::to_string(shard_) + " windows";
+  Say(std::to_string(files_.size()) + " files (" + std::to_string(load_stats_.from_cache) +
+      " from cache) in " + Duration(SecondsSince(data_start_)) + "; " +
+      std::to_string(split_.train.size()) + " training takes, " +
+      std::to_string(train_windows_.size()) + " windows; " +
+      std::to_string(validation_windows_.size()) + " validation windows; " + config_.preset +
+      " model, " + std::to_string(model_->parameter_count()) + " parameters on " +
+      rt_->device().device_name + ranks + shards);
+  OpenLog();
+  PlanMemory();
+  MakeValidationBatches();
+}
+
+void TrainingRun::OpenLog() {
+  if (!lead_) return;
+  // Keep the rows of steps already made (a resumed run rewrites what came after). A row cut
+  // short by a kill, a blank or foreign line is dropped, not parsed.
+  const std::string log_path = LogPathOf(o_.out);
+  const std::string header =
+      "step,loss,validation_loss,validation_position_error,lr,grad_norm,samples_per_second,"
+      "elapsed_seconds";
+  const auto commas = std::count(header.begin(), header.end(), ',');
+  std::string text = header + "\n";
+  std::ifstream old(log_path);
+  std::string line;
+  if (o_.resume && std::getline(old, line)) {
+    while (std::getline(old, line)) {
+      if (std::count(line.begin(), line.end(), ',') != commas) continue;
+      char* end = nullptr;
+      const long long row_step = std::strtoll(line.c_str(), &end, 10);
+      if (end == line.c_str() || *end != ',' || row_step < 1 || row_step > step_) continue;
+      text += line + "\n";
+    }
+  }
+  WriteFileAtomically(log_path, text);
+  log_.open(log_path, std::ios::app);
+}
+
+// The largest shard once, then the arena must not grow.
+void TrainingRun::PlanMemory() {
+  const cl::Runtime& rt = *rt_;
+  const int max_frames = WindowFeatureFramesFor(o_.data_options.max_missing);
+  inputs_ = MakeTensor(rt, {int64_t{shard_} * max_frames, config_.d_in});
+  targets_ = MakeTensor(rt, {int64_t{shard_} * max_frames, config_.d_out});
+  loss_ = MakeTensor(rt, {1});
+  loss_sum_ = MakeTensor(rt, {1});
+  Zero(rt, loss_sum_);
+  // The partial sums of the shard tree (SumShards): one per level below the largest node this
+  // rank sums on its device.
+  const int depth = ShardTreeDepth(shards_per_rank_);
+  for (int i = 0; i < depth; ++i)
+    gradient_slots_.push_back(MakeTensor(rt, {model_->parameter_count()}));
+  loss_slots_ = MakeTensor(rt, {std::max(depth, 1)});
+  arena_.emplace(rt);
+  Zero(rt, inputs_);
+  Zero(rt, targets_);
+  RunModel(max_frames, true, shard_);
+  arena_->set_growth_allowed(false);
+  rt.Finish();
+
+  if (!group_.distributed()) return;
+  // Several ranks: each sends the sums of its nodes of the shard tree (gradients and loss) and
+  // its stop flag to rank 0, which adds them in the tree's order and broadcasts the result.
+  for (int r = 0; r < group_.size(); ++r) {
+    const std::vector<ShardRange> nodes =
+        ShardTreeNodesIn(total_shards_, r * shards_per_rank_, (r + 1) * shards_per_rank_);
+    if (r == group_.rank()) my_nodes_ = nodes;
+    node_counts_.push_back(nodes.size());
+    send_counts_.push_back(nodes.size() * (model_->parameter_count() + 1) + 1);
+  }
+  send_.resize(send_counts_[group_.rank()]);
+  if (lead_) {
+    size_t total = 0;
+    for (size_t count : send_counts_) total += count;
+    gathered_.resize(total);
+  }
+  summed_.resize(model_->parameter_count() + 2);  // gradients, loss, stop flag
+}
+
+// Fixed batches of one shard at three gap lengths (the same whatever the number of ranks).
+void TrainingRun::MakeValidationBatches() {
+  if (!lead_) return;
+  for (int missing : {5, 15, 30}) {
+    for (size_t begin = 0; begin + shard_ <= validation_windows_.size(); begin += shard_) {
+      std::vector<WindowRef> part(validation_windows_.begin() + begin,
+                                  validation_windows_.begin() + begin + shard_);
+      validation_batches_.push_back(MakeBatch(corpus_, part, missing, norm_, o_.data_options));
+    }
+  }
+  if (!validation_windows_.empty() && validation_batches_.empty())
+    Say("note: fewer validation windows than one gradient shard (" + std::to_string(shard_) +
+        "); validation is skipped");
+}
+
+// ---- The loop ----
+
+TrainResult TrainingRun::Loop() {
+  StopSignals signals;
+  first_step_ = step_;
+  start_ = Clock::now();
+  interval_start_ = start_;
+  while (step_ < o_.steps) {
+    ++step_;
+    const bool stop = TrainStep();
+    const bool last = step_ == o_.steps || stop;
+    if (step_ % o_.validate_every == 0 || last) Validate();
+    if (step_ % o_.log_every == 0 || last) LogRow();
+    if (step_ % o_.checkpoint_every == 0 || last) Checkpoint();
+    if (stop) {
+      result_.interrupted = true;
+      Say("interrupted: checkpoint written at step " + std::to_string(step_) + " (" + o_.out +
+          "); continue with --resume");
+      break;
+    }
+  }
+  if (step_ == first_step_ && lead_) WriteCheckpoint();  // nothing left to do; still a model
+  result_.step = step_;
+  result_.last_validation = validation_loss_;
+  SayDone();
+  return result_;
+}
+
+// ---- The step ----
+
+// One optimiser step on the step's global batch: this rank's shards, their gradients and losses
+// summed in the shard tree's order (over the ranks too), then AdamW. Returns whether some rank
+// was asked to stop.
+bool TrainingRun::TrainStep() {
+  const int missing = DrawMissingLength(rng_, o_.data_options.max_missing);
+  // Every rank draws the whole global batch (the same windows whatever the number of ranks)
+  // and trains on its block of shards.
+  const std::vector<WindowRef> windows = sampler_->Next(global_batch_);
+  bool stop;
+  if (group_.distributed()) {
+    stop = SumOverRanks(windows, missing);
+  } else {
+    SumShards(windows, missing, {0, total_shards_}, 0);
+    // Read the flag once: a signal that comes later (e.g. during the validation) is handled
+    // after the next step, which then validates, logs and checkpoints.
+    stop = g_stop_requested;
+  }
+  Accumulate(*rt_, loss_sum_, loss_);
+  lr_ = NoamLearningRate(o_.lr_factor, config_.d_model, step_, o_.warmup);
+  optimiser_->Step(static_cast<float>(lr_));
+  ++interval_steps_;
+  return stop;
+}
+
+// The gradients and loss of the shards of `node`, summed as the shard tree does, into the
+// model's gradient buffer and loss_. The left half's sum waits in slot `depth` while the right
+// half runs (every backward overwrites the gradient buffer).
+void TrainingRun::SumShards(const std::vector<WindowRef>& windows, int missing, ShardRange node,
+                            int depth) {
+  if (node.hi - node.lo == 1) {
+    RunShard(windows, missing, node.lo);
+    return;
+  }
+  const cl::Runtime& rt = *rt_;
+  const Tensor grads = model_->flat_gradients();
+  const Tensor slot = gradient_slots_.at(depth);
+  const Tensor loss_slot = TensorOver(loss_slots_.buffer, depth, {1});
+  const int mid = ShardTreeSplit(node.lo, node.hi);
+  SumShards(windows, missing, {node.lo, mid}, depth + 1);
+  rt.queue().Copy(grads.buffer, 0, slot.buffer, 0, grads.numel() * sizeof(float));
+  rt.queue().Copy(loss_.buffer, 0, loss_slot.buffer, depth * sizeof(float), sizeof(float));
+  SumShards(windows, missing, {mid, node.hi}, depth + 1);
+  Add(rt, grads, slot, grads);  // right + left: a + b has the bits of b + a
+  Add(rt, loss_, loss_slot, loss_);
+}
+
+// Forward and backward of global shard `shard` (windows [shard * shard_, ...) of the draw).
+void TrainingRun::RunShard(const std::vector<WindowRef>& windows, int missing, int shard) {
+  const auto first = windows.begin() + int64_t{shard} * shard_;
+  const Batch batch = MakeBatch(corpus_, std::vector<WindowRef>(first, first + shard_), missing,
+                                norm_, o_.data_options);
+  const int64_t rows = int64_t{shard_} * batch.frames;
+  Upload(*rt_, TensorOver(inputs_.buffer, 0, {rows, config_.d_in}), batch.inputs);
+  Upload(*rt_, TensorOver(targets_.buffer, 0, {rows, config_.d_out}), batch.outputs);
+  RunModel(batch.frames, true, global_batch_);
+}
+
+// One shard of `frames`-frame windows from inputs_/targets_ through the model; the loss into
+// loss_. The loss is the mean over the rows of `loss_windows` windows: the global batch in
+// training, so that the shards' gradients sum to the gradient of the whole batch.
+Tensor TrainingRun::RunModel(int frames, bool backward, int loss_windows) {
+  const int64_t rows = int64_t{shard_} * frames;
+  Tensor x = TensorOver(inputs_.buffer, 0, {rows, config_.d_in});
+  Tensor target = TensorOver(targets_.buffer, 0, {rows, config_.d_out});
+  arena_->Reset();
+  Tensor y = model_->Forward(*arena_, x, shard_, frames);
+  const float n = float(int64_t{loss_windows} * frames * config_.d_out);
+  L1LossForward(*rt_, y, target, nullptr, n, loss_);
+  if (backward) {
+    Tensor dy = arena_->Alloc({rows, config_.d_out});
+    L1LossBackward(*rt_, y, target, nullptr, n, dy);
+    model_->Backward(*arena_, dy);
+  }
+  return y;
+}
+
+// Several ranks: this rank's tree nodes on its device, copied to the host and gathered on
+// rank 0, which sums them in the tree's order (SumShardTree) and broadcasts gradients, loss
+// and the stop flags (one stopping rank stops all at the same step). Not MPI_Allreduce: its
+// order of additions depends on the number of ranks and the message size.
+bool TrainingRun::SumOverRanks(const std::vector<WindowRef>& windows, int missing) {
+  const cl::Runtime& rt = *rt_;
+  const Tensor grads = model_->flat_gradients();
+  const size_t count = static_cast<size_t>(grads.numel()), width = count + 1;
+  const size_t bytes = count * sizeof(float);
+  for (size_t i = 0; i < my_nodes_.size(); ++i) {
+    SumShards(windows, missing, my_nodes_[i], 0);
+    rt.Finish();  // this rank's backward
+    const auto copying = Clock::now();
+    rt.queue().Read(grads.buffer, 0, bytes, send_.data() + i * width);
+    rt.queue().Read(loss_.buffer, 0, sizeof(float), send_.data() + i * width + count);
+    copy_seconds_ += SecondsSince(copying);
+  }
+  send_.back() = g_stop_requested ? 1.0f : 0.0f;  // read once, as in one process
+  const auto waiting = Clock::now();
+  group_.Barrier();  // for the figures only: the wait for the slower rank, not the exchange
+  const auto summing = Clock::now();
+  group_.Gather(send_.data(), send_counts_, gathered_.data());
+  if (lead_) {
+    std::vector<const float*> nodes;
+    float stop = 0;
+    size_t offset = 0;
+    for (int r = 0; r < group_.size(); ++r) {
+      for (size_t i = 0; i < node_counts_[r]; ++i) nodes.push_back(&gathered_[offset + i * width]);
+      offset += send_counts_[r];
+      stop = std::max(stop, gathered_[offset - 1]);
+    }
+    SumShardTree(total_shards_, group_.size(), nodes, width, summed_.data());
+    summed_.back() = stop;
+  }
+  group_.Broadcast(summed_.data(), summed_.size());
+  const auto summed = Clock::now();
+  rt.queue().Write(grads.buffer, 0, bytes, summed_.data());
+  rt.queue().Write(loss_.buffer, 0, sizeof(float), summed_.data() + count);
+  allreduce_seconds_ += std::chrono::duration<double>(summed - summing).count();
+  wait_seconds_ += std::chrono::duration<double>(summing - waiting).count();
+  copy_seconds_ += SecondsSince(summed);
+  return summed_.back() > 0;
+}
+
+// ---- Validation, log, checkpoints ----
+
+// Rank 0: the L1 loss and position error of the fixed validation batches (means over them).
+void TrainingRun::Validate() {
+  if (validation_batches_.empty()) return;
+  const cl::Runtime& rt = *rt_;
+  double l1 = 0, position = 0;
+  for (const Batch& b : validation_batches_) {
+    Upload(rt, TensorOver(inputs_.buffer, 0, {int64_t{b.batch} * b.frames, config_.d_in}),
+           b.inputs);
+    Upload(rt, TensorOver(targets_.buffer, 0, {int64_t{b.batch} * b.frames, config_.d_out}),
+           b.outputs);
+    const Tensor y = RunModel(b.frames, false, b.batch);
+    l1 += Download(rt, loss_)[0];
+    position += MissingFramePositionError(Download(rt, y), b, norm_, joints_);
+  }
+  const double n = static_cast<double>(validation_batches_.size());
+  validation_loss_ = l1 / n;
+  validation_position_ = position / n;
+}
+
+// A CSV row (rank 0) and the progress line for the steps since the last row.
+void TrainingRun::LogRow() {
+  // Every rank holds the whole batch's loss of every step (summed with the gradients).
+  const double mean_loss = Download(*rt_, loss_sum_)[0] / interval_steps_;
+  Zero(*rt_, loss_sum_);
+  const double seconds = SecondsSince(interval_start_);
+  const double samples_per_second = interval_steps_ * global_batch_ / seconds;
+  const double eta = (o_.steps - step_) * seconds / interval_steps_;
+  const float grad_norm = optimiser_->LastGradientNorm();
+  char row[256];
+  std::snprintf(row, sizeof row, "%lld,%.6f,%.6f,%.4f,%.6e,%.4f,%.1f,%.1f",
+                static_cast<long long>(step_), mean_loss, validation_loss_, validation_position_,
+                lr_, grad_norm, samples_per_second, elapsed_before_ + SecondsSince(start_));
+  if (lead_) log_ << row << "\n" << std::flush;
+  if (!o_.quiet && lead_) {
+    char validation_text[64] = "-";  // no validation yet
+    if (validation_loss_ >= 0)
+      std::snprintf(validation_text, sizeof validation_text, "%.4f (%.2f cm)", validation_loss_,
+                    validation_position_);
+    char line[256];
+    std::snprintf(line, sizeof line,
+                  "step %lld/%lld  loss %.4f  val %s  lr %.2e  %.0f samples/s  ETA %s",
+                  static_cast<long long>(step_), static_cast<long long>(o_.steps), mean_loss,
+                  validation_text, lr_, samples_per_second, Duration(eta).c_str());
+    std::cerr << "silk train: " << line << "\n";
+  }
+  result_.last_loss = mean_loss;
+  interval_start_ = Clock::now();
+  interval_steps_ = 0;
+}
+
+void TrainingRun::Checkpoint() {
+  ConfirmIdenticalWeights();
+  if (lead_) WriteCheckpoint();
+}
+
+// Every rank adds the same sums in the same order, so the weights stay identical; each
+// checkpoint confirms it (and should they ever differ, carries on with rank 0's).
+void TrainingRun::ConfirmIdenticalWeights() {
+  if (!group_.distributed()) return;
+  std::vector<float> values = Download(*rt_, model_->flat_values());
+  const uint64_t hash = std::hash<std::string_view>{}(std::string_view(
+      reinterpret_cast<const char*>(values.data()), values.size() * sizeof(float)));
+  uint64_t lowest, highest;
+  group_.MinMax(hash, &lowest, &highest);
+  if (lowest == highest) return;
+  Say("warning: the ranks' weights differ at step " + std::to_string(step_) +
+      "; going on with rank 0's");
+  group_.Broadcast(values.data(), values.size());
+  Upload(*rt_, model_->flat_values(), values);
+  std::vector<float> m, v;
+  optimiser_->SaveState(&m, &v);
+  group_.Broadcast(m.data(), m.size());
+  group_.Broadcast(v.data(), v.size());
+  optimiser_->LoadState(m, v, optimiser_->step());
+}
+
+void TrainingRun::WriteCheckpoint() {
+  ResumeFile resume;
+  resume.step = step_;
+  std::ostringstream rng_text;
+  rng_text << rng_;
+  const WindowSampler::Position position = sampler_->position();
+  resume.state = {{"config", ModelConfigJson(config_)},
+                  {"feature_layout", layout_json_},
+                  {"rng", rng_text.str()},
+                  {"sampler_epoch", position.epoch},
+                  {"sampler_index", position.index},
+                  {"max_missing", o_.data_options.max_missing},
+                  {"seed", o_.seed},
+                  {"validation_loss", validation_loss_},
+                  {"validation_position_error", validation_position_},
+                  {"elapsed_seconds", elapsed_before_ + SecondsSince(start_)}};
+  for (auto& [name, t] : model_->ExportWeights()) resume.tensors["weights." + name] = t;
+  std::vector<float> m, v;
+  optimiser_->SaveState(&m, &v);
+  resume.tensors["adam.m"] = FlatTensor(std::move(m));
+  resume.tensors["adam.v"] = FlatTensor(std::move(v));
+  ModelFile file =
+      MakeModelFile(*model_, norm_, skeleton_json_, layout_json_, step_, training_options_);
+  for (const char* name : {kNormInputMean, kNormInputStd, kNormOutputMean, kNormOutputStd})
+    resume.tensors[name] = file.tensors[name];
+  // Resume first: if we die between the two, the resume file is the newer and complete one.
+  SaveResumeFile(resume_path_, resume);
+  SaveModelFile(o_.out, file);
+}
+
+void TrainingRun::SayDone() {
+  const size_t parameter_bytes = size_t(model_->parameter_count()) * sizeof(float);
+  const size_t device_bytes = arena_->reserved_bytes() + parameter_bytes * 4 +  // values, grads,
+                              parameter_bytes * gradient_slots_.size();         // m, v; the slots
+  Say("done: " + std::to_string(step_ - first_step_) + " steps in " +
+      Duration(SecondsSince(start_)) + "; model " + o_.out + ", peak device memory " +
+      std::to_string(device_bytes >> 20) + " MiB");
+  if (!group_.distributed() || step_ == first_step_) return;
+  const double per_step = 1000.0 / double(step_ - first_step_);
+  char text[200];
+  std::snprintf(text, sizeof text,
+                "%d ranks: all-reduce %.2f ms/step, waiting for the slower rank %.2f ms/step, "
+                "gradient copies device<->host %.2f ms/step",
+                group_.size(), allreduce_seconds_ * per_step, wait_seconds_ * per_step,
+                copy_seconds_ * per_step);
+  Say(text);
+}
+
+TrainResult TrainRank(const TrainOptions& o, const ProcessGroup& group, bool* set_up) {
+  TrainingRun run(o, group);
+  run.SetUp();  // bad input fails here, on every rank alike
+  *set_up = true;
+  run.Prepare();
+  return run.Loop();
+}
 
 }  // namespace
 
@@ -141,431 +791,5 @@ TrainResult Train(const TrainOptions& o) {
     throw;
   }
 }
-
-namespace {
-
-TrainResult TrainRank(const TrainOptions& o, const ProcessGroup& group, bool* set_up) {
-  namespace fs = std::filesystem;
-  const bool lead = group.rank() == 0;  // prints, logs, validates and checkpoints
-  CheckDataOptions(o.data_options);
-  if (o.batch < 1) throw Error("--batch must be at least 1");
-  if (o.steps < 1) throw Error("--steps must be at least 1");
-  for (auto [name, value] : {std::pair<const char*, int64_t>{"--warmup", o.warmup},
-                             {"--checkpoint-every", o.checkpoint_every},
-                             {"--log-every", o.log_every},
-                             {"--validate-every", o.validate_every}})
-    if (value < 1)
-      throw Error(std::string(name) + " must be at least 1, not " + std::to_string(value));
-  if (o.validation_windows < 0) throw Error("--validation-windows must not be negative");
-  // One run per output at a time (issue 15, D6): held until Train returns, by rank 0, the one
-  // process of a job that writes the output (the other ranks would find it taken).
-  std::optional<OutputLock> lock;
-  if (lead) lock.emplace(o.out);
-  // Temporaries a kill -9 left next to the model and in the cache (D5).
-  if (lead) {
-    const fs::path parent = fs::path(o.out).parent_path();
-    SweepStaleTemporaries(parent.empty() ? "." : parent.string());
-    SweepStaleTemporaries(CachePathOf(o.out));
-  }
-  const std::string resume_path = ResumePathOf(o.out);
-  if (o.resume && !fs::exists(resume_path))
-    throw Error("--resume: no checkpoint " + resume_path + " to resume from");
-  auto say = [&](const std::string& line) {
-    if (!o.quiet && lead) std::cerr << "silk train: " << line << "\n";
-  };
-
-  // ---- Data ----
-  const auto data_start = Clock::now();
-  const std::vector<std::string> files = SelectBvhFiles(o.data, o.subjects);
-  if (group.distributed()) {
-    // Each rank first fills the feature cache for its share of the files (entries are written
-    // atomically), so that every file is parsed once, in parallel; then all load from the cache.
-    std::vector<std::string> share;
-    for (size_t i = group.rank(); i < files.size(); i += group.size()) share.push_back(files[i]);
-    if (!share.empty()) LoadTrainingCorpus(share, CachePathOf(o.out), o.data_options);
-    group.Agree("");
-  }
-  CorpusLoadStats load_stats;
-  const TrainingCorpus corpus =
-      LoadTrainingCorpus(files, CachePathOf(o.out), o.data_options, &load_stats);
-  const TakeSplit split = SplitTakes(corpus, o.validation_takes);
-  const int window_length = WindowLengthFor(o.data_options.max_missing);
-  const std::vector<WindowRef> train_windows =
-      MakeWindows(corpus, split.train, o.data_options.window_offset, window_length);
-  if (train_windows.empty())
-    throw Error("no training windows: every training take is shorter than " +
-                std::to_string(window_length) + " frames");
-  std::vector<WindowRef> validation_windows;
-  {
-    const std::vector<WindowRef> all =
-        MakeWindows(corpus, split.validation, o.data_options.window_offset, window_length);
-    const size_t keep = std::min(all.size(), static_cast<size_t>(o.validation_windows));
-    for (size_t i = 0; i < keep; ++i) validation_windows.push_back(all[i * all.size() / keep]);
-  }
-  const int joints = corpus.skeleton.joint_count();
-  ModelConfig config = o.sizes;
-  config.d_in = InputFeatureCount(joints, o.data_options);
-  config.d_out = OutputFeatureCount(joints, o.data_options);
-  config.keypos = o.data_options.keyframe_position;
-  config.Validate();
-
-  cl::Runtime rt(cl::SelectDeviceForRank(o.device, group.local_rank()));
-  SilkModel model(rt, config);
-  model.Initialize(o.seed);
-  AdamW optimiser(rt, model.OptimizerParameters());
-  WindowSampler sampler(train_windows, o.seed);
-  std::mt19937_64 rng(o.seed * 0x9E3779B97F4A7C15ULL + 1);
-  int64_t step = 0;
-  Normalisation norm;
-  // The last validation (logged in every row until the next) and the training time before
-  // this run, carried over by the resume file.
-  double validation_loss = -1, validation_position = -1, elapsed_before = 0;
-  auto start = Clock::now();  // of this run's training loop
-
-  nlohmann::json training_options = {{"batch", o.batch},
-                                     {"steps", o.steps},
-                                     {"warmup", o.warmup},
-                                     {"lr_factor", o.lr_factor},
-                                     {"seed", o.seed},
-                                     {"window_offset", o.data_options.window_offset},
-                                     {"max_missing", o.data_options.max_missing},
-                                     {"subjects", FormatSubjectList(o.subjects)},
-                                     {"files", files.size()},
-                                     {"train_windows", train_windows.size()},
-                                     {"validation_windows", validation_windows.size()}};
-  nlohmann::json validation_names = nlohmann::json::array();
-  for (int t : split.validation) validation_names.push_back(corpus.takes[t].name);
-  training_options["validation_takes"] = validation_names;
-  const nlohmann::json skeleton_json = SkeletonJson(corpus.skeleton);
-  const nlohmann::json layout_json = FeatureLayoutJson(corpus.skeleton, corpus.rig, o.data_options);
-
-  if (o.resume) {
-    ResumeFile resume = LoadResumeFile(resume_path);
-    const nlohmann::json& s = resume.state;
-    if (s.at("config") != ModelConfigJson(config))
-      throw Error(resume_path + " is for a model of other sizes: " + s.at("config").dump() +
-                  " (this run: " + ModelConfigJson(config).dump() + ")");
-    if (s.at("feature_layout") != layout_json)
-      throw Error(resume_path + " was trained with another feature layout or skeleton");
-    std::map<std::string, HostTensor> weights;
-    for (auto& [name, t] : resume.tensors)
-      if (name.rfind("weights.", 0) == 0) weights[name.substr(8)] = t;
-    model.ImportWeights(weights);
-    optimiser.LoadState(resume.tensors.at("adam.m").data, resume.tensors.at("adam.v").data,
-                        resume.step);
-    // A checkpoint from before --max-missing existed was trained with the design's 30.
-    const int resumed_max_missing = s.value("max_missing", kMaxMissing);
-    if (resumed_max_missing == o.data_options.max_missing) {
-      sampler.Seek({s.at("sampler_epoch").get<uint64_t>(), s.at("sampler_index").get<uint64_t>()});
-    } else {
-      // Other windows, so the saved position means nothing: start the next epoch of these.
-      sampler.Seek({s.at("sampler_epoch").get<uint64_t>() + 1, 0});
-      say("the checkpoint was trained with --max-missing " + std::to_string(resumed_max_missing) +
-          "; going on with " + std::to_string(o.data_options.max_missing) + " (" +
-          std::to_string(window_length) + "-frame windows, a new epoch)");
-    }
-    std::istringstream(s.at("rng").get<std::string>()) >> rng;
-    auto vec = [&](const char* name) {
-      const auto& d = resume.tensors.at(name).data;
-      return std::vector<double>(d.begin(), d.end());
-    };
-    norm.input_mean = vec(kNormInputMean);
-    norm.input_std = vec(kNormInputStd);
-    norm.output_mean = vec(kNormOutputMean);
-    norm.output_std = vec(kNormOutputStd);
-    step = resume.step;
-    validation_loss = s.value("validation_loss", -1.0);
-    validation_position = s.value("validation_position_error", -1.0);
-    elapsed_before = s.value("elapsed_seconds", 0.0);
-    say("resuming " + resume_path + " at step " + std::to_string(step));
-  } else {
-    if (fs::exists(resume_path))
-      throw Error(resume_path +
-                  " exists: pass --resume to continue that run, or remove it to "
-                  "start over");
-    if (lead) {  // the others get these statistics from rank 0 below
-      norm = ComputeNormalisation(corpus, train_windows, o.data_options);
-      // The model and resume files hold float32 statistics: train with exactly those, so that a
-      // resumed run (and inference) normalises with the same numbers as this one.
-      for (std::vector<double>* v :
-           {&norm.input_mean, &norm.input_std, &norm.output_mean, &norm.output_std})
-        for (double& x : *v) x = static_cast<float>(x);
-    }
-  }
-  group.Agree("");  // every rank is set up: the errors of bad input are behind
-  *set_up = true;
-  if (!o.resume) BroadcastNormalisation(group, &norm);
-  const int global_batch = o.batch * group.size();  // windows per optimiser step, all ranks
-  training_options["batch"] = global_batch;
-  if (group.distributed()) training_options["ranks"] = group.size();
-  say(std::to_string(files.size()) + " files (" + std::to_string(load_stats.from_cache) +
-      " from cache) in " + Duration(SecondsSince(data_start)) + "; " +
-      std::to_string(split.train.size()) + " training takes, " +
-      std::to_string(train_windows.size()) + " windows; " +
-      std::to_string(validation_windows.size()) + " validation windows; " + config.preset +
-      " model, " + std::to_string(model.parameter_count()) + " parameters on " +
-      rt.device().device_name +
-      (group.distributed()
-           ? "; " + std::to_string(group.size()) + " ranks of batch " + std::to_string(o.batch) +
-                 " (" + std::to_string(global_batch) + " windows a step)"
-           : std::string()));
-
-  // ---- Checkpoints ----
-  auto write_checkpoint = [&]() {
-    ResumeFile resume;
-    resume.step = step;
-    std::ostringstream rng_text;
-    rng_text << rng;
-    const WindowSampler::Position position = sampler.position();
-    resume.state = {{"config", ModelConfigJson(config)},
-                    {"feature_layout", layout_json},
-                    {"rng", rng_text.str()},
-                    {"sampler_epoch", position.epoch},
-                    {"sampler_index", position.index},
-                    {"max_missing", o.data_options.max_missing},
-                    {"seed", o.seed},
-                    {"validation_loss", validation_loss},
-                    {"validation_position_error", validation_position},
-                    {"elapsed_seconds", elapsed_before + SecondsSince(start)}};
-    for (auto& [name, t] : model.ExportWeights()) resume.tensors["weights." + name] = t;
-    std::vector<float> m, v;
-    optimiser.SaveState(&m, &v);
-    resume.tensors["adam.m"] = FlatTensor(std::move(m));
-    resume.tensors["adam.v"] = FlatTensor(std::move(v));
-    ModelFile file = MakeModelFile(model, norm, skeleton_json, layout_json, step, training_options);
-    for (const char* name : {kNormInputMean, kNormInputStd, kNormOutputMean, kNormOutputStd})
-      resume.tensors[name] = file.tensors[name];
-    // Resume first: if we die between the two, the resume file is the newer and complete one.
-    SaveResumeFile(resume_path, resume);
-    SaveModelFile(o.out, file);
-  };
-
-  // ---- Log ----
-  const std::string log_path = LogPathOf(o.out);
-  std::ofstream log;
-  if (lead) {
-    // Keep the rows of steps already made (a resumed run rewrites what came after). A row cut
-    // short by a kill, a blank or foreign line is dropped, not parsed.
-    const std::string header =
-        "step,loss,validation_loss,validation_position_error,lr,grad_norm,samples_per_second,"
-        "elapsed_seconds";
-    const auto commas = std::count(header.begin(), header.end(), ',');
-    std::string text = header + "\n";
-    std::ifstream old(log_path);
-    std::string line;
-    if (o.resume && std::getline(old, line)) {
-      while (std::getline(old, line)) {
-        if (std::count(line.begin(), line.end(), ',') != commas) continue;
-        char* end = nullptr;
-        const long long row_step = std::strtoll(line.c_str(), &end, 10);
-        if (end == line.c_str() || *end != ',' || row_step < 1 || row_step > step) continue;
-        text += line + "\n";
-      }
-    }
-    WriteFileAtomically(log_path, text);
-    log.open(log_path, std::ios::app);
-  }
-
-  // ---- Memory plan: the largest batch once, then the arena must not grow ----
-  const int max_frames = WindowFeatureFramesFor(o.data_options.max_missing);
-  Tensor inputs_buffer = MakeTensor(rt, {int64_t{o.batch} * max_frames, config.d_in});
-  Tensor targets_buffer = MakeTensor(rt, {int64_t{o.batch} * max_frames, config.d_out});
-  Tensor loss = MakeTensor(rt, {1});
-  Tensor loss_sum = MakeTensor(rt, {1});
-  Zero(rt, loss_sum);
-  Arena arena(rt);
-  // The loss is the mean over the rows of `loss_batch` windows: the global batch in training,
-  // so that the ranks' gradients (of their own windows) sum to the gradient of the whole batch.
-  auto run_step = [&](int frames, bool backward, int loss_batch) {
-    const int64_t rows = int64_t{o.batch} * frames;
-    Tensor x = TensorOver(inputs_buffer.buffer, 0, {rows, config.d_in});
-    Tensor target = TensorOver(targets_buffer.buffer, 0, {rows, config.d_out});
-    arena.Reset();
-    Tensor y = model.Forward(arena, x, o.batch, frames);
-    const float n = float(int64_t{loss_batch} * frames * config.d_out);
-    L1LossForward(rt, y, target, nullptr, n, loss);
-    if (backward) {
-      Tensor dy = arena.Alloc({rows, config.d_out});
-      L1LossBackward(rt, y, target, nullptr, n, dy);
-      model.Backward(arena, dy);
-    }
-    return y;
-  };
-  Zero(rt, inputs_buffer);
-  Zero(rt, targets_buffer);
-  run_step(max_frames, true, o.batch);
-  arena.set_growth_allowed(false);
-  rt.Finish();
-
-  // ---- Validation: fixed batches at three gap lengths ----
-  std::vector<Batch> validation_batches;
-  for (int missing : {5, 15, 30}) {
-    if (!lead) break;
-    for (size_t begin = 0; begin + o.batch <= validation_windows.size(); begin += o.batch) {
-      std::vector<WindowRef> part(validation_windows.begin() + begin,
-                                  validation_windows.begin() + begin + o.batch);
-      validation_batches.push_back(MakeBatch(corpus, part, missing, norm, o.data_options));
-    }
-  }
-  if (!validation_windows.empty() && validation_batches.empty())
-    say("note: fewer validation windows than one batch; validation is skipped");
-  auto validate = [&](double* position_error) {
-    double l1 = 0, pos = 0;
-    for (const Batch& b : validation_batches) {
-      Tensor x = TensorOver(inputs_buffer.buffer, 0, {int64_t{b.batch} * b.frames, config.d_in});
-      Tensor t = TensorOver(targets_buffer.buffer, 0, {int64_t{b.batch} * b.frames, config.d_out});
-      Upload(rt, x, b.inputs);
-      Upload(rt, t, b.outputs);
-      Tensor y = run_step(b.frames, false, b.batch);
-      l1 += Download(rt, loss)[0];
-      pos += MissingFramePositionError(Download(rt, y), b, norm, joints);
-    }
-    const double n = static_cast<double>(validation_batches.size());
-    *position_error = pos / n;
-    return l1 / n;
-  };
-
-  // ---- Several ranks: gradients summed on the host, weights checked at checkpoints ----
-  std::vector<float> exchange;  // every gradient, then the stop flag
-  if (group.distributed()) exchange.resize(model.parameter_count() + 1);
-  double allreduce_seconds = 0, wait_seconds = 0, copy_seconds = 0;
-  // Sums this step's gradients over the ranks (and the ranks' stop flags: one stopping rank
-  // stops all at the same step); returns whether some rank was asked to stop.
-  auto sum_gradients = [&](bool stop) {
-    const Tensor grads = model.flat_gradients();
-    const size_t bytes = static_cast<size_t>(grads.numel()) * sizeof(float);
-    rt.Finish();  // this rank's backward
-    const auto copied_out = Clock::now();
-    rt.queue().Read(grads.buffer, 0, bytes, exchange.data());
-    exchange.back() = stop ? 1.0f : 0.0f;
-    const auto waiting = Clock::now();
-    group.Barrier();  // for the figures only: the wait for the slower rank, not the exchange
-    const auto summing = Clock::now();
-    group.Sum(exchange.data(), exchange.size());
-    const auto summed = Clock::now();
-    rt.queue().Write(grads.buffer, 0, bytes, exchange.data());
-    allreduce_seconds += std::chrono::duration<double>(summed - summing).count();
-    wait_seconds += std::chrono::duration<double>(summing - waiting).count();
-    copy_seconds +=
-        std::chrono::duration<double>(waiting - copied_out).count() + SecondsSince(summed);
-    return exchange.back() > 0;
-  };
-  // Every rank adds the same sums in the same order, so the weights stay identical; each
-  // checkpoint confirms it (and should they ever differ, carries on with rank 0's).
-  auto confirm_identical_weights = [&]() {
-    if (!group.distributed()) return;
-    std::vector<float> values = Download(rt, model.flat_values());
-    const uint64_t hash = std::hash<std::string_view>{}(std::string_view(
-        reinterpret_cast<const char*>(values.data()), values.size() * sizeof(float)));
-    uint64_t lowest, highest;
-    group.MinMax(hash, &lowest, &highest);
-    if (lowest == highest) return;
-    say("warning: the ranks' weights differ at step " + std::to_string(step) +
-        "; going on with rank 0's");
-    group.Broadcast(values.data(), values.size());
-    Upload(rt, model.flat_values(), values);
-    std::vector<float> m, v;
-    optimiser.SaveState(&m, &v);
-    group.Broadcast(m.data(), m.size());
-    group.Broadcast(v.data(), v.size());
-    optimiser.LoadState(m, v, optimiser.step());
-  };
-
-  // ---- Loop ----
-  StopSignals signals;
-  TrainResult result;
-  const int64_t first_step = step;
-  start = Clock::now();
-  auto interval_start = start;
-  int64_t interval_steps = 0;
-  while (step < o.steps) {
-    ++step;
-    const int missing = DrawMissingLength(rng, o.data_options.max_missing);
-    // Every rank draws the whole global batch (the same windows whatever the number of ranks)
-    // and trains on its slice of it.
-    const std::vector<WindowRef> windows = sampler.Next(global_batch);
-    const auto first = windows.begin() + int64_t{group.rank()} * o.batch;
-    const Batch batch = MakeBatch(corpus, std::vector<WindowRef>(first, first + o.batch), missing,
-                                  norm, o.data_options);
-    Upload(rt, TensorOver(inputs_buffer.buffer, 0, {int64_t{o.batch} * batch.frames, config.d_in}),
-           batch.inputs);
-    Upload(rt,
-           TensorOver(targets_buffer.buffer, 0, {int64_t{o.batch} * batch.frames, config.d_out}),
-           batch.outputs);
-    run_step(batch.frames, true, global_batch);
-    Accumulate(rt, loss_sum, loss);
-    // Read the flag once: a signal that comes later (e.g. during the validation below) is
-    // handled after the next step, which then validates, logs and checkpoints.
-    bool stop = g_stop_requested;
-    if (group.distributed()) stop = sum_gradients(stop);
-    const double lr = NoamLearningRate(o.lr_factor, config.d_model, step, o.warmup);
-    optimiser.Step(static_cast<float>(lr));
-    ++interval_steps;
-
-    const bool last = step == o.steps || stop;
-    if (step % o.validate_every == 0 || last) {
-      if (!validation_batches.empty()) validation_loss = validate(&validation_position);
-    }
-    if (step % o.log_every == 0 || last) {
-      double loss_total = Download(rt, loss_sum)[0];  // this rank's share of the mean loss
-      group.Sum(&loss_total, 1);
-      const double mean_loss = loss_total / interval_steps;
-      Zero(rt, loss_sum);
-      const double seconds = SecondsSince(interval_start);
-      const double samples_per_second = interval_steps * global_batch / seconds;
-      const double eta = (o.steps - step) * seconds / interval_steps;
-      const float grad_norm = optimiser.LastGradientNorm();
-      char row[256];
-      std::snprintf(row, sizeof row, "%lld,%.6f,%.6f,%.4f,%.6e,%.4f,%.1f,%.1f",
-                    static_cast<long long>(step), mean_loss, validation_loss, validation_position,
-                    lr, grad_norm, samples_per_second, elapsed_before + SecondsSince(start));
-      if (lead) log << row << "\n" << std::flush;
-      if (!o.quiet && lead) {
-        char validation_text[64] = "-";  // no validation yet
-        if (validation_loss >= 0)
-          std::snprintf(validation_text, sizeof validation_text, "%.4f (%.2f cm)", validation_loss,
-                        validation_position);
-        char line[256];
-        std::snprintf(line, sizeof line,
-                      "step %lld/%lld  loss %.4f  val %s  lr %.2e  %.0f samples/s  ETA %s",
-                      static_cast<long long>(step), static_cast<long long>(o.steps), mean_loss,
-                      validation_text, lr, samples_per_second, Duration(eta).c_str());
-        std::cerr << "silk train: " << line << "\n";
-      }
-      result.last_loss = mean_loss;
-      interval_start = Clock::now();
-      interval_steps = 0;
-    }
-    if (step % o.checkpoint_every == 0 || last) {
-      confirm_identical_weights();
-      if (lead) write_checkpoint();
-    }
-    if (stop) {
-      result.interrupted = true;
-      say("interrupted: checkpoint written at step " + std::to_string(step) + " (" + o.out +
-          "); continue with --resume");
-      break;
-    }
-  }
-  if (step == first_step && lead) write_checkpoint();  // nothing left to do; still leave a model
-  result.step = step;
-  result.last_validation = validation_loss;
-  say("done: " + std::to_string(step - first_step) + " steps in " + Duration(SecondsSince(start)) +
-      "; model " + o.out + ", peak device memory " +
-      std::to_string((arena.reserved_bytes() + model.parameter_count() * 8 * 2) >> 20) + " MiB");
-  if (group.distributed() && step > first_step) {
-    const double per_step = 1000.0 / double(step - first_step);
-    char text[200];
-    std::snprintf(text, sizeof text,
-                  "%d ranks: all-reduce %.2f ms/step, waiting for the slower rank %.2f ms/step, "
-                  "gradient copies device<->host %.2f ms/step",
-                  group.size(), allreduce_seconds * per_step, wait_seconds * per_step,
-                  copy_seconds * per_step);
-    say(text);
-  }
-  return result;
-}
-
-}  // namespace
 
 }  // namespace silk

@@ -28,8 +28,12 @@ struct TrainOptions {
   std::vector<int> subjects;                                 // empty = every file
   std::optional<std::vector<std::string>> validation_takes;  // nullopt = the default
   DataOptions data_options;
-  ModelConfig sizes;     // preset name and sizes; d_in/d_out are set from the data
-  int batch = 64;        // windows per step (per rank: a step of N ranks trains on N x batch)
+  ModelConfig sizes;  // preset name and sizes; d_in/d_out are set from the data
+  int batch = 64;     // windows per step (per rank: a step of N ranks trains on N x batch)
+  // Gradient shards (lib/train/shards.h): a rank's batch is computed in shards of the largest
+  // divisor of `batch` up to this many windows, whose gradients are summed in a fixed order, so
+  // that 1 x 64 and 2 x 32 (any N with the same shard size) give the same weights bit for bit.
+  int shard = 32;
   int64_t steps = 1000;  // total steps of the run (a resumed run continues up to it)
   int64_t warmup = 1000;
   double lr_factor = 0.5;
