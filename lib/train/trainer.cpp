@@ -153,6 +153,7 @@ class TrainingRun {
   void RunShard(const std::vector<WindowRef>& windows, int missing, int shard);
   Tensor RunModel(int frames, bool backward, int loss_windows);
   bool SumOverRanks(const std::vector<WindowRef>& windows, int missing);
+  void FixedOrderSum(size_t width);
   // ---- Validation, log, checkpoints ----
   void Validate();
   void LogRow();
@@ -211,6 +212,7 @@ class TrainingRun {
   std::vector<ShardRange> my_nodes_;
   std::vector<size_t> node_counts_, send_counts_;
   std::vector<float> send_, gathered_, summed_;
+  bool pairwise_ = false;  // 2 ranks, one node each: MPI_Allreduce is exact
   double allreduce_seconds_ = 0, wait_seconds_ = 0, copy_seconds_ = 0;
 
   // The loop.
@@ -462,6 +464,7 @@ void TrainingRun::PlanMemory() {
     node_counts_.push_back(nodes.size());
     send_counts_.push_back(nodes.size() * (model_->parameter_count() + 1) + 1);
   }
+  pairwise_ = group_.size() == 2 && node_counts_[0] == 1 && node_counts_[1] == 1;
   send_.resize(send_counts_[group_.rank()]);
   if (lead_) {
     size_t total = 0;
@@ -594,8 +597,9 @@ Tensor TrainingRun::RunModel(int frames, bool backward, int loss_windows) {
 
 // Several ranks: this rank's tree nodes on its device, copied to the host and gathered on
 // rank 0, which sums them in the tree's order (SumShardTree) and broadcasts gradients, loss
-// and the stop flags (one stopping rank stops all at the same step). Not MPI_Allreduce: its
-// order of additions depends on the number of ranks and the message size.
+// and the stop flags (one stopping rank stops all at the same step). Not MPI_Allreduce (but for
+// two ranks of one node each): its order of additions depends on the number of ranks and the
+// message size.
 bool TrainingRun::SumOverRanks(const std::vector<WindowRef>& windows, int missing) {
   const cl::Runtime& rt = *rt_;
   const Tensor grads = model_->flat_gradients();
@@ -613,6 +617,27 @@ bool TrainingRun::SumOverRanks(const std::vector<WindowRef>& windows, int missin
   const auto waiting = Clock::now();
   group_.Barrier();  // for the figures only: the wait for the slower rank, not the exchange
   const auto summing = Clock::now();
+  if (pairwise_) {
+    // Two ranks of one tree node each: the tree's last addition is a + b for every element,
+    // which MPI_Allreduce computes exactly (one addition of two operands, commutative), with
+    // less traffic through rank 0 than a gather and a broadcast.
+    group_.Sum(send_.data(), send_.size());
+    std::copy(send_.begin(), send_.end(), summed_.begin());
+  } else {
+    FixedOrderSum(width);
+  }
+  const auto summed = Clock::now();
+  rt.queue().Write(grads.buffer, 0, bytes, summed_.data());
+  rt.queue().Write(loss_.buffer, 0, sizeof(float), summed_.data() + count);
+  allreduce_seconds_ += std::chrono::duration<double>(summed - summing).count();
+  wait_seconds_ += std::chrono::duration<double>(summing - waiting).count();
+  copy_seconds_ += SecondsSince(summed);
+  return summed_.back() > 0;
+}
+
+// Rank 0 gathers every rank's node sums and stop flag, adds the nodes in the shard tree's order
+// and broadcasts the sum and whether some rank stops.
+void TrainingRun::FixedOrderSum(size_t width) {
   group_.Gather(send_.data(), send_counts_, gathered_.data());
   if (lead_) {
     std::vector<const float*> nodes;
@@ -627,13 +652,6 @@ bool TrainingRun::SumOverRanks(const std::vector<WindowRef>& windows, int missin
     summed_.back() = stop;
   }
   group_.Broadcast(summed_.data(), summed_.size());
-  const auto summed = Clock::now();
-  rt.queue().Write(grads.buffer, 0, bytes, summed_.data());
-  rt.queue().Write(loss_.buffer, 0, sizeof(float), summed_.data() + count);
-  allreduce_seconds_ += std::chrono::duration<double>(summed - summing).count();
-  wait_seconds_ += std::chrono::duration<double>(summing - waiting).count();
-  copy_seconds_ += SecondsSince(summed);
-  return summed_.back() > 0;
 }
 
 // ---- Validation, log, checkpoints ----
