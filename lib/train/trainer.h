@@ -9,7 +9,9 @@
 // Under an MPI launcher (`mpirun -np N silk train`, silk built with Open MPI; docs/training.md)
 // the N processes train one model data-parallel: each drives one device (SelectDeviceForRank by
 // local rank), draws the same global batch of N x `batch` windows and trains on its slice; the
-// gradients are summed over the ranks before every step, so all hold the same weights. Rank 0
+// gradients are summed over the ranks before every step, so all hold the same weights. The sum
+// is over gradient shards in a fixed order (lib/train/shards.h), so N ranks of `batch` and one
+// process of N x `batch` train bit-identical weights (same shard size, device and backend). Rank 0
 // alone prints, logs, validates and checkpoints; a stop on any rank stops all at one step.
 
 #include <cstdint>
