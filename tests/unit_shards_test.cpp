@@ -100,7 +100,10 @@ TEST(UnitShards, ShardWindowsIsTheLargestDivisorUpToTheLimit) {
   EXPECT_EQ(ShardWindows(48, 32), 24);
   EXPECT_EQ(ShardWindows(64, 64), 64);
   EXPECT_EQ(ShardWindows(16, 8), 8);
-  EXPECT_EQ(ShardWindows(37, 32), 1);  // a prime above the limit
+  EXPECT_EQ(ShardWindows(40, 32), 20);
+  EXPECT_EQ(ShardWindows(37, 32), 37);  // a prime above the limit: one shard, not 37 of 1
+  EXPECT_EQ(ShardWindows(70, 32), 70);  // 14 would be under half the limit
+  EXPECT_EQ(ShardWindows(3, 32), 3);
   EXPECT_EQ(ShardWindows(1, 32), 1);
 }
 

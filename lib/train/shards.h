@@ -52,11 +52,13 @@ inline std::vector<ShardRange> ShardTreeNodesIn(int total, int lo, int hi) {
 
 // The shard size of a rank's batch: the largest divisor of `batch` that is at most `max_shard`
 // (--shard). Two runs are the same run bit for bit when this is the same for both, e.g.
-// 1 x 64 and 2 x 32 with the default 32.
+// 1 x 64 and 2 x 32 with the default 32. When that divisor is under half of `max_shard`
+// (a prime batch above it, 37, or 70 = 5 x 14), the batch is one shard rather than many small
+// ones.
 inline int ShardWindows(int batch, int max_shard) {
-  for (int s = std::min(batch, max_shard); s > 1; --s)
-    if (batch % s == 0) return s;
-  return 1;
+  int s = std::min(batch, max_shard);
+  while (batch % s != 0) --s;
+  return 2 * s < max_shard && s < batch ? batch : s;
 }
 
 // Deepest nesting of ShardTreeSplit under a node of `shards` shards (the partial sums a device
