@@ -107,8 +107,9 @@ int main(int argc, char** argv) {
     status = it->second.run(args);
   } catch (const std::exception& e) {
     std::cout.flush();
-    // One line whatever user text the message echoes (names, options): newlines escaped.
-    std::cerr << "silk " << name << ": error: " << silk::Printable(e.what()) << "\n";
+    // One line whatever user text the message echoes (names, options): newlines escaped. One
+    // write, so that no other output (mpirun's notes about another rank) lands inside it.
+    std::cerr << "silk " + name + ": error: " + silk::Printable(e.what()) + "\n";
   } catch (...) {
     std::cerr << "silk " << name << ": error: unknown failure\n";
   }
