@@ -66,7 +66,9 @@ TEST(Train, ResultMatchesTheLogAndTheModelFile) {
   for (float v : std_in.data) EXPECT_GT(v, 0);
   const ResumeFile resume = LoadResumeFile(ResumePathOf(o.out));
   EXPECT_EQ(resume.step, 12);
-  EXPECT_TRUE(resume.tensors.at(kNormInputStd) == std_in);
+  // The resume file holds the optimiser state only and names the model file's tensors.
+  EXPECT_EQ(resume.tensors.count(kNormInputStd), 0u);
+  EXPECT_TRUE(LoadCheckpoint(o.out).model.tensors.at(kNormInputStd) == std_in);
   EXPECT_NEAR(resume.state.at("validation_loss").get<double>(), result.last_validation, 1e-12);
 
   // Resuming with another feature layout (no velocities) is refused, naming the checkpoint.

@@ -327,7 +327,8 @@ void TrainingRun::CreateModel() {
 }
 
 void TrainingRun::Resume() {
-  ResumeFile resume = LoadResumeFile(resume_path_);
+  silk::Checkpoint checkpoint = LoadCheckpoint(o_.out);
+  const ResumeFile& resume = checkpoint.resume;
   const nlohmann::json& s = resume.state;
   if (s.at("config") != ModelConfigJson(config_))
     throw Error(resume_path_ + " is for a model of other sizes: " + s.at("config").dump() +
@@ -335,8 +336,8 @@ void TrainingRun::Resume() {
   if (s.at("feature_layout") != layout_json_)
     throw Error(resume_path_ + " was trained with another feature layout or skeleton");
   std::map<std::string, HostTensor> weights;
-  for (auto& [name, t] : resume.tensors)
-    if (name.rfind("weights.", 0) == 0) weights[name.substr(8)] = t;
+  for (auto& [name, t] : checkpoint.model.tensors)
+    if (name.rfind("norm.", 0) != 0) weights[name] = t;
   model_->ImportWeights(weights);
   optimiser_->LoadState(resume.tensors.at("adam.m").data, resume.tensors.at("adam.v").data,
                         resume.step);
@@ -352,14 +353,7 @@ void TrainingRun::Resume() {
         std::to_string(window_length_) + "-frame windows, a new epoch)");
   }
   std::istringstream(s.at("rng").get<std::string>()) >> rng_;
-  auto vec = [&](const char* name) {
-    const auto& d = resume.tensors.at(name).data;
-    return std::vector<double>(d.begin(), d.end());
-  };
-  norm_.input_mean = vec(kNormInputMean);
-  norm_.input_std = vec(kNormInputStd);
-  norm_.output_mean = vec(kNormOutputMean);
-  norm_.output_std = vec(kNormOutputStd);
+  norm_ = NormalisationOf(checkpoint.model);
   step_ = resume.step;
   validation_loss_ = s.value("validation_loss", -1.0);
   validation_position_ = s.value("validation_position_error", -1.0);
@@ -748,18 +742,15 @@ void TrainingRun::WriteCheckpoint() {
                   {"validation_loss", validation_loss_},
                   {"validation_position_error", validation_position_},
                   {"elapsed_seconds", elapsed_before_ + SecondsSince(start_)}};
-  for (auto& [name, t] : model_->ExportWeights()) resume.tensors["weights." + name] = t;
   std::vector<float> m, v;
   optimiser_->SaveState(&m, &v);
   resume.tensors["adam.m"] = FlatTensor(std::move(m));
   resume.tensors["adam.v"] = FlatTensor(std::move(v));
   ModelFile file =
       MakeModelFile(*model_, norm_, skeleton_json_, layout_json_, step_, training_options_);
-  for (const char* name : {kNormInputMean, kNormInputStd, kNormOutputMean, kNormOutputStd})
-    resume.tensors[name] = file.tensors[name];
-  // Resume first: if we die between the two, the resume file is the newer and complete one.
-  SaveResumeFile(resume_path_, resume);
-  SaveModelFile(o_.out, file);
+  // The model file (as M.next), then the resume file naming its tensors, then the rename: a kill
+  // at any point leaves a pair that LoadCheckpoint reads (lib/train/checkpoint.h).
+  SaveCheckpoint(o_.out, file, std::move(resume));
 }
 
 void TrainingRun::SayDone() {
