@@ -4,15 +4,27 @@ project(silk VERSION 0.1.0 LANGUAGES CXX)
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)  # compile_commands.json, for clang-tidy (.clang-tidy)
 if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
 add_compile_options(-Wall -Wextra)
+# Options (docs/building.md; CMakePresets.json has debug, release and asan):
+#   SILK_WERROR       warnings are errors (gcc 12 and clang 14 build silk without warnings)
+#   SILK_SANITIZE     AddressSanitizer + UndefinedBehaviorSanitizer (below)
+#   SILK_BUILD_TESTS  the tests (tests/; needs GoogleTest); OFF builds silk and its libraries only
+#   SILK_FUZZ         only the libFuzzer targets (below)
+#   SILK_WITH_MPI     MPI for `mpirun -np N silk train` when found (below)
+option(SILK_WERROR "treat compiler warnings as errors" OFF)
+if(SILK_WERROR)
+  add_compile_options(-Werror)
+endif()
+option(SILK_BUILD_TESTS "build the tests (needs GoogleTest)" ON)
 
 # Sanitizers (docs/reliability.md): -DSILK_SANITIZE=ON builds everything with AddressSanitizer
 # and UndefinedBehaviorSanitizer (UB is fatal: -fno-sanitize-recover). Use its own build folder
-# (build-asan/); run the tests with scripts/test-sanitize, which sets the options and the
-# suppressions of tests/sanitizer/.
+# (build-asan/, the asan preset); run the tests with `ctest --preset asan` (or
+# scripts/test-sanitize), which sets the options and the suppressions of tests/sanitizer/.
 option(SILK_SANITIZE "build with -fsanitize=address,undefined" OFF)
 if(SILK_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined
@@ -32,6 +44,13 @@ if(SILK_FUZZ)
   add_compile_definitions(FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION)
 endif()
 
+# Install layout (docs/building.md, "Installing"): headers under include/silk/, keeping their
+# dataio/... and lib/... paths; libraries and the CMake package under lib/.
+include(GNUInstallDirs)
+set(SILK_INSTALL_INCLUDEDIR ${CMAKE_INSTALL_INCLUDEDIR}/silk)
+set(SILK_INSTALL_CMAKEDIR ${CMAKE_INSTALL_LIBDIR}/cmake/silk)
+include(cmake/layers.cmake)
+
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3 REQUIRED)
 # Where tests and benchmarks find the real data (read-only, never copied).
@@ -46,7 +65,9 @@ endif()
 find_package(OpenCL REQUIRED)
 find_package(CLBlast REQUIRED)
 find_package(Boost REQUIRED COMPONENTS program_options)
-find_package(GTest REQUIRED)
+if(SILK_BUILD_TESTS)
+  find_package(GTest REQUIRED)
+endif()
 # Optional: Open MPI (Debian libopenmpi-dev) for data-parallel `mpirun -np N silk train`
 # (docs/training.md). Without it silk builds and trains in one process.
 option(SILK_WITH_MPI "use MPI when found" ON)
@@ -61,9 +82,12 @@ else()
 endif()
 
 add_subdirectory(dataio)
-add_subdirectory(lib)  # lib/CMakeLists.txt lists the targets and what each may use
+add_subdirectory(lib)  # the lib/ layers of cmake/layers.cmake
 add_subdirectory(cli)
 add_subdirectory(bench)
+include(cmake/install.cmake)
 
-enable_testing()
-add_subdirectory(tests)
+if(SILK_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

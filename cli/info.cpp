@@ -145,6 +145,9 @@ int PrintModel(const std::string& path, bool as_json) {
   std::vector<std::string> joints;
   for (const json& joint : m.skeleton.value("joints", json::array()))
     joints.push_back(joint.value("name", std::string("?")));
+  // Who wrote the file; null / "unknown" for files from before silk recorded it.
+  const json version = m.silk_version.empty() ? json(nullptr) : json(m.silk_version);
+  const json commit = m.silk_commit.empty() ? json(nullptr) : json(m.silk_commit);
   if (as_json) {
     std::cout << json({{"file", path},
                        {"format", "silk model"},
@@ -159,7 +162,9 @@ int PrintModel(const std::string& path, bool as_json) {
                        {"training_step", m.training_step},
                        {"training_options", m.training_options},
                        {"feature_layout", m.feature_layout},
-                       {"joints", joints}})
+                       {"joints", joints},
+                       {"silk_version", version},
+                       {"silk_commit", commit}})
                      .dump(2)
               << "\n";
     return 0;
@@ -172,7 +177,13 @@ int PrintModel(const std::string& path, bool as_json) {
             << "\n"
             << "  skeleton: " << joints.size() << " joints ("
             << (joints.empty() ? std::string() : joints.front()) << " ...)\n"
-            << "  feature layout: " << m.feature_layout.dump() << "\n";
+            << "  feature layout: " << m.feature_layout.dump() << "\n"
+            << "  written by "
+            << (m.silk_version.empty()
+                    ? std::string("a silk that did not record its version")
+                    : "silk " + m.silk_version + " (commit " +
+                          (m.silk_commit.empty() ? std::string("unknown") : m.silk_commit) + ")")
+            << "\n";
   return 0;
 }
 

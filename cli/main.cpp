@@ -11,6 +11,7 @@
 #include "lib/compute/device.h"
 #include "lib/compute/program_cache.h"
 #include "lib/util/atomic_file.h"
+#include "lib/util/build_info.h"
 #include "lib/util/error.h"
 
 namespace silk::cli {
@@ -34,6 +35,8 @@ void PrintUsage(std::ostream& out) {
     out << "  " << name << std::string(name.size() < 10 ? 10 - name.size() : 1, ' ')
         << entry.summary << "\n";
   }
+  out << "silk --version (or silk version) prints the version and the git commit it was built "
+         "from.\n";
 }
 
 }  // namespace
@@ -90,8 +93,9 @@ int main(int argc, char** argv) {
     silk::cli::PrintUsage(std::cout);
     return 0;
   }
-  if (name == "--version") {
-    std::cout << "silk 0.1.0\n";
+  if (name == "--version" || name == "version") {
+    // "silk 0.1.0 (commit 0123456789ab)": project(VERSION) and the git commit built from.
+    std::cout << "silk " << silk::SilkVersionString() << "\n";
     return 0;
   }
   auto it = Commands().find(name);

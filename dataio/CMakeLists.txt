@@ -2,4 +2,5 @@
 # analytic IK, reconstruction, the feature stream. Knows nothing of OpenCL, training or metrics.
 file(GLOB SILK_DATAIO_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_library(silk_dataio STATIC ${SILK_DATAIO_SOURCES})
-target_link_libraries(silk_dataio PUBLIC silk_util Eigen3::Eigen nlohmann_json::nlohmann_json)
+silk_link_layer(dataio)
+target_link_libraries(silk_dataio PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json)

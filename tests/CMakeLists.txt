@@ -1,7 +1,22 @@
 # Every tests/<tier>_<name>_test.cpp becomes one GoogleTest binary run by ctest.
-# Tiers (the file-name prefix, also the ctest label):
-#   unit_   pure C++, no OpenCL           cl_    OpenCL kernels on PoCL (one context per binary)
-#   data_   real mocap from ../shared/data  cli_   the silk executable end to end through pipes
+# Tiers (the file-name prefix) and their ctest labels (docs/building.md, "Tests"):
+#   unit_  label unit     pure C++, no OpenCL
+#   cl_    label opencl   OpenCL kernels on PoCL (one context per binary)
+#   data_  label data     real mocap from ../shared/data
+#   cli_   label cli      the silk executable end to end through pipes
+#          label package  cmake --install and a program built against the installed package
+# `ctest -L` takes a regular expression that may match part of a label, so no label is part of
+# another (checked below): `ctest -L cli` runs the cli tier and nothing else.
+set(SILK_TIER_LABELS unit=unit cl=opencl data=data cli=cli)
+set(SILK_TEST_LABELS unit opencl data cli package)
+foreach(a IN LISTS SILK_TEST_LABELS)
+  foreach(b IN LISTS SILK_TEST_LABELS)
+    string(FIND "${b}" "${a}" at)
+    if(NOT a STREQUAL b AND at GREATER -1)
+      message(FATAL_ERROR "test label '${a}' is part of '${b}': ctest -L ${a} would run both")
+    endif()
+  endforeach()
+endforeach()
 include(GoogleTest)
 file(GLOB SILK_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
 set(SILK_POCL_CACHE ${CMAKE_BINARY_DIR}/pocl-cache)
@@ -13,6 +28,15 @@ file(MAKE_DIRECTORY ${SILK_POCL_CACHE})
 foreach(src IN LISTS SILK_TEST_SOURCES)
   get_filename_component(name ${src} NAME_WE)
   string(REGEX MATCH "^[a-z]+" tier ${name})
+  set(label "")
+  foreach(pair IN LISTS SILK_TIER_LABELS)
+    if(pair MATCHES "^${tier}=(.*)$")
+      set(label ${CMAKE_MATCH_1})
+    endif()
+  endforeach()
+  if(label STREQUAL "")
+    message(FATAL_ERROR "tests/${name}.cpp: unknown tier '${tier}' (unit_, cl_, data_, cli_)")
+  endif()
   add_executable(${name} ${src})
   target_link_libraries(${name} PRIVATE silk_eval silk_render silk_fill silk_train silk_model silk_compute silk_windows silk_dataio silk_util GTest::gtest GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE
@@ -43,12 +67,37 @@ foreach(src IN LISTS SILK_TEST_SOURCES)
       TEST_SUFFIX "${suffix}"
       # Tests of one binary share its scratch files and run one at a time (RESOURCE_LOCK);
       # different binaries still run in parallel.
-      PROPERTIES LABELS ${tier}
+      PROPERTIES LABELS ${label}
                  RESOURCE_LOCK ${name}
                  ENVIRONMENT "POCL_CACHE_DIR=${SILK_POCL_CACHE};SILK_KERNEL_CACHE=${SILK_KERNEL_CACHE};SILK_DEVICE=;SILK_GEMM=${backend}")
   endforeach()
 endforeach()
 file(MAKE_DIRECTORY ${CMAKE_BINARY_DIR}/test-tmp)
+# The layering check reads the table of cmake/layers.cmake (CMake's ';' as '|').
+string(REPLACE ";" "|" SILK_LAYER_TABLE_TEXT "${SILK_LAYER_TABLE}")
+target_compile_definitions(unit_layering_test PRIVATE SILK_LAYER_TABLE="${SILK_LAYER_TABLE_TEXT}")
+# The build-info test runs cmake/build_info.cmake on scratch trees.
+target_compile_definitions(unit_version_test PRIVATE SILK_CMAKE_COMMAND="${CMAKE_COMMAND}")
+
+# The package tier: install this build into build/test-install, build tests/consumer against it
+# with find_package(silk) and run it (tests/consumer/check.cmake). Under SILK_SANITIZE the
+# consumer is built with the same sanitizers, which the static libraries need at link time.
+set(SILK_CONSUMER_FLAGS "")
+if(SILK_SANITIZE)
+  set(SILK_CONSUMER_FLAGS "-fsanitize=address,undefined")
+endif()
+add_test(NAME Package.InstalledTreeBuildsAndRunsAConsumer
+         COMMAND ${CMAKE_COMMAND}
+                 -DBUILD_DIR=${CMAKE_BINARY_DIR} -DSOURCE_DIR=${CMAKE_SOURCE_DIR}
+                 -DCONFIG=$<CONFIG> -DGENERATOR=${CMAKE_GENERATOR}
+                 -DCXX=${CMAKE_CXX_COMPILER} "-DCXX_FLAGS=${SILK_CONSUMER_FLAGS}"
+                 -DVERSION=${PROJECT_VERSION}
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/check.cmake)
+set_tests_properties(Package.InstalledTreeBuildsAndRunsAConsumer PROPERTIES
+  LABELS package
+  RESOURCE_LOCK package
+  TIMEOUT 600
+  ENVIRONMENT "POCL_CACHE_DIR=${SILK_POCL_CACHE};SILK_KERNEL_CACHE=${SILK_KERNEL_CACHE};SILK_DEVICE=")
 # mpirun for cli_mpi_test (skipped when silk is built without MPI).
 if(TARGET cli_mpi_test AND MPI_CXX_FOUND AND MPIEXEC_EXECUTABLE)
   target_compile_definitions(cli_mpi_test PRIVATE SILK_MPIRUN="${MPIEXEC_EXECUTABLE}")

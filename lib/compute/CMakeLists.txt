@@ -29,5 +29,5 @@ add_custom_command(
 add_library(silk_compute STATIC ${SILK_COMPUTE_SOURCES} ${SILK_EMBED_CPP} ${SILK_TUNING_CPP})
 target_compile_definitions(silk_compute PUBLIC CL_TARGET_OPENCL_VERSION=120
                                                CL_USE_DEPRECATED_OPENCL_1_2_APIS)
-target_link_libraries(silk_compute PUBLIC silk_util OpenCL::OpenCL clblast
-                                          nlohmann_json::nlohmann_json)
+silk_link_layer(compute)
+target_link_libraries(silk_compute PUBLIC OpenCL::OpenCL clblast nlohmann_json::nlohmann_json)

@@ -1,3 +1,3 @@
 # Evaluation: the LaFAN1 protocol and metrics, the benchmark methods, the speed bench.
 add_library(silk_eval STATIC lafan1.cpp metrics.cpp methods.cpp speed_bench.cpp)
-target_link_libraries(silk_eval PUBLIC silk_fill silk_train)
+silk_link_layer(eval)

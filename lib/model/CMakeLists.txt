@@ -1,3 +1,3 @@
 # The SILK model on the compute layer, its model file and resume file formats.
 add_library(silk_model STATIC silk_model.cpp model_file.cpp model_io.cpp)
-target_link_libraries(silk_model PUBLIC silk_compute silk_windows)
+silk_link_layer(model)

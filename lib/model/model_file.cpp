@@ -8,6 +8,7 @@
 #include <tuple>
 
 #include "lib/util/atomic_file.h"
+#include "lib/util/build_info.h"
 #include "lib/util/error.h"
 
 #if defined(__BYTE_ORDER__) && __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
@@ -362,6 +363,8 @@ void SaveModelFile(const std::string& path, const ModelFile& model) {
   file.metadata["feature_layout"] = meta.feature_layout.dump();
   file.metadata["training_step"] = std::to_string(meta.training_step);
   file.metadata["training_options"] = meta.training_options.dump();
+  file.metadata["silk_version"] = SilkVersion();
+  file.metadata["silk_commit"] = SilkGitCommit();
   file.tensors = model.tensors;
   SaveTensorFile(path, file);
 }
@@ -393,6 +396,9 @@ ModelFile ParseModelFile(const std::string& bytes, const std::string& path) {
   meta.skeleton = MetadataJson(path, file, "skeleton");
   meta.feature_layout = MetadataJson(path, file, "feature_layout");
   meta.training_options = MetadataJson(path, file, "training_options");
+  // Optional: files written before silk recorded its version have neither.
+  if (file.metadata.count("silk_version")) meta.silk_version = file.metadata.at("silk_version");
+  if (file.metadata.count("silk_commit")) meta.silk_commit = file.metadata.at("silk_commit");
   if (!meta.skeleton.is_object()) throw Error(path + ": metadata 'skeleton' is not an object");
   if (!meta.feature_layout.is_object()) {
     throw Error(path + ": metadata 'feature_layout' is not an object");

@@ -75,6 +75,11 @@ struct ModelMetadata {
   nlohmann::json feature_layout = nlohmann::json::object();
   int64_t training_step = 0;
   nlohmann::json training_options = nlohmann::json::object();
+  // The silk that wrote the file (lib/util/build_info.h): version "0.1.0" and git commit
+  // "0123456789ab", "...-dirty" or "unknown". SaveModelFile records the running build's, not
+  // these; both are empty for a file written before silk recorded them (it still loads).
+  std::string silk_version;
+  std::string silk_commit;
 };
 
 // Tensor names defined here (the model defines the rest, see docs/model-file.md).

@@ -1,3 +1,3 @@
 # Drawing: SVG/PNG charts of loss logs and benchmark tables, stick-figure pose strips.
 add_library(silk_render STATIC svg_plot.cpp pose_strip.cpp)
-target_link_libraries(silk_render PUBLIC silk_windows)
+silk_link_layer(render)

@@ -1,6 +1,6 @@
 # Training: the corpus of BVH takes, windows, batches, the sampler, the loop, checkpoints, MPI.
 add_library(silk_train STATIC corpus.cpp trainer.cpp distributed.cpp)
-target_link_libraries(silk_train PUBLIC silk_model)
+silk_link_layer(train)
 if(MPI_CXX_FOUND)
   target_link_libraries(silk_train PRIVATE MPI::MPI_CXX)
   set_source_files_properties(distributed.cpp PROPERTIES COMPILE_DEFINITIONS SILK_HAVE_MPI)

@@ -1,0 +1,137 @@
+// The build info (lib/util/build_info.h, cmake/build_info.cmake) and the version every model
+// file records (docs/model-file.md, docs/building.md "Version").
+
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <regex>
+#include <string>
+
+#include "lib/model/model_file.h"
+#include "lib/util/atomic_file.h"
+#include "lib/util/build_info.h"
+#include "tests/test_util.h"
+
+namespace silk {
+namespace {
+
+namespace fs = std::filesystem;
+
+const std::regex kCommit("[0-9a-f]{12}(-dirty)?|unknown");
+
+// project(silk VERSION x.y.z ...) of the top-level CMakeLists.txt.
+std::string ProjectVersion() {
+  const std::string text = ReadWholeFile(std::string(SILK_SOURCE_DIR) + "/CMakeLists.txt");
+  std::smatch m;
+  if (!std::regex_search(text, m, std::regex(R"(project\(silk VERSION ([0-9.]+))"))) return "";
+  return m[1];
+}
+
+TEST(BuildInfo, VersionIsTheProjectVersionAndTheCommitIsAHashOrUnknown) {
+  ASSERT_FALSE(ProjectVersion().empty());
+  EXPECT_EQ(std::string(SilkVersion()), ProjectVersion());
+  EXPECT_TRUE(std::regex_match(std::string(SilkGitCommit()), kCommit)) << SilkGitCommit();
+  EXPECT_EQ(SilkVersionString(),
+            ProjectVersion() + " (commit " + std::string(SilkGitCommit()) + ")");
+}
+
+ModelFile SmallModel() {
+  ModelFile model;
+  model.meta.preset = "tiny";
+  model.meta.d_model = 4;
+  model.meta.layers = 1;
+  model.meta.heads = 2;
+  model.meta.d_ff = 8;
+  model.meta.d_in = 3;
+  model.meta.d_out = 2;
+  model.meta.skeleton = {{"joints", nlohmann::json::array()}};
+  model.meta.feature_layout = {{"pelvis", 0}};
+  model.meta.silk_version = "9.9.9";  // ignored: the writer records the running build
+  model.meta.silk_commit = "not-this";
+  model.tensors[kNormInputMean] = HostTensor({3}, {1.f, 2.f, 3.f});
+  model.tensors[kNormInputStd] = HostTensor({3}, {1.f, 1.f, 0.5f});
+  model.tensors[kNormOutputMean] = HostTensor({2}, {0.f, -1.f});
+  model.tensors[kNormOutputStd] = HostTensor({2}, {2.f, 3.f});
+  return model;
+}
+
+TEST(BuildInfo, EveryModelFileRecordsTheSilkThatWroteIt) {
+  const fs::path dir = test::FreshTestDir("version_model");
+  const std::string path = (dir / "model.safetensors").string();
+  SaveModelFile(path, SmallModel());
+  // In the safetensors metadata, where any reader sees it.
+  const TensorFile raw = LoadTensorFile(path, kModelFormat, kModelFormatVersion);
+  EXPECT_EQ(raw.metadata.at("silk_version"), SilkVersion());
+  EXPECT_EQ(raw.metadata.at("silk_commit"), SilkGitCommit());
+  const ModelFile loaded = LoadModelFile(path);
+  EXPECT_EQ(loaded.meta.silk_version, SilkVersion());
+  EXPECT_EQ(loaded.meta.silk_commit, SilkGitCommit());
+}
+
+TEST(BuildInfo, AModelFileWithoutTheVersionStillLoads) {
+  const fs::path dir = test::FreshTestDir("version_old_model");
+  const std::string path = (dir / "model.safetensors").string();
+  SaveModelFile(path, SmallModel());
+  // The same file as a silk before the version was recorded wrote it (checksums recomputed).
+  TensorFile old = LoadTensorFile(path, kModelFormat, kModelFormatVersion);
+  old.metadata.erase("silk_version");
+  old.metadata.erase("silk_commit");
+  SaveTensorFile(path, old);
+  const ModelFile loaded = LoadModelFile(path);
+  EXPECT_EQ(loaded.meta.silk_version, "");
+  EXPECT_EQ(loaded.meta.silk_commit, "");
+  EXPECT_EQ(loaded.meta.d_model, 4);
+  EXPECT_EQ(loaded.tensors.at(kNormInputStd), HostTensor({3}, {1.f, 1.f, 0.5f}));
+}
+
+// cmake/build_info.cmake on a scratch source tree (given the template); returns the commit it
+// recorded.
+std::string CommitRecordedFor(const fs::path& source) {
+  fs::create_directories(source / "lib/util");
+  if (!fs::exists(source / "lib/util/build_info.cpp.in"))
+    fs::copy_file(fs::path(SILK_SOURCE_DIR) / "lib/util/build_info.cpp.in",
+                  source / "lib/util/build_info.cpp.in");
+  const fs::path out = source / "out.cpp";
+  const std::string command = std::string("'") + SILK_CMAKE_COMMAND + "' -DSOURCE_DIR='" +
+                              source.string() + "' -DOUT='" + out.string() +
+                              "' -DSILK_VERSION=1.2.3 -P '" + SILK_SOURCE_DIR +
+                              "/cmake/build_info.cmake' >/dev/null 2>&1";
+  if (std::system(command.c_str()) != 0) return "(cmake failed)";
+  std::smatch m;
+  const std::string text = ReadWholeFile(out.string());
+  if (!std::regex_search(text, m, std::regex(R"(SilkGitCommit\(\) \{ return "([^"]*)")")))
+    return "(no commit in the generated file)";
+  if (text.find("return \"1.2.3\"") == std::string::npos) return "(no version)";
+  return m[1];
+}
+
+bool Git(const fs::path& repo, const std::string& args) {
+  const std::string command = "git -C '" + repo.string() +
+                              "' -c user.name=silk -c user.email=silk@localhost "
+                              "-c init.defaultBranch=main " +
+                              args + " >/dev/null 2>&1";
+  return std::system(command.c_str()) == 0;
+}
+
+TEST(BuildInfo, OutsideAGitCheckoutTheCommitIsUnknown) {
+  // A folder inside another repository (the build folder is in silk's): not its own checkout.
+  EXPECT_EQ(CommitRecordedFor(test::FreshTestDir("version_no_git")), "unknown");
+}
+
+TEST(BuildInfo, ACheckoutWithEditedTrackedFilesIsDirty) {
+  const fs::path repo = test::FreshTestDir("version_git");
+  if (!Git(repo, "init -q")) GTEST_SKIP() << "git not available";
+  CommitRecordedFor(repo);
+  ASSERT_TRUE(Git(repo, "add lib/util/build_info.cpp.in"));
+  ASSERT_TRUE(Git(repo, "commit -q -m first"));
+  const std::string clean = CommitRecordedFor(repo);
+  EXPECT_TRUE(std::regex_match(clean, std::regex("[0-9a-f]{12}"))) << clean;
+  // An untracked file (out.cpp itself) does not make it dirty; an edit of a tracked one does.
+  std::ofstream(repo / "lib/util/build_info.cpp.in", std::ios::app) << "// edited\n";
+  EXPECT_EQ(CommitRecordedFor(repo), clean + "-dirty");
+}
+
+}  // namespace
+}  // namespace silk
