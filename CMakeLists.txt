@@ -28,7 +28,7 @@ option(SILK_BUILD_TESTS "build the tests (needs GoogleTest)" ON)
 option(SILK_SANITIZE "build with -fsanitize=address,undefined" OFF)
 if(SILK_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined
-                      -fno-omit-frame-pointer -g)
+                      -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
 endif()
 # libFuzzer targets (tests/fuzz/, clang only): -DSILK_FUZZ=ON configures only the fuzz_*

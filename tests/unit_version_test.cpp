@@ -101,7 +101,7 @@ std::string CommitRecordedFor(const fs::path& source) {
   if (std::system(command.c_str()) != 0) return "(cmake failed)";
   std::smatch m;
   const std::string text = ReadWholeFile(out.string());
-  if (!std::regex_search(text, m, std::regex(R"(SilkGitCommit\(\) \{ return "([^"]*)")")))
+  if (!std::regex_search(text, m, std::regex(R"re(SilkGitCommit\(\) \{ return "([^"]*)")re")))
     return "(no commit in the generated file)";
   if (text.find("return \"1.2.3\"") == std::string::npos) return "(no version)";
   return m[1];

@@ -168,7 +168,8 @@ void Upload(const cl::Runtime& rt, const Tensor& t, const std::vector<float>& ho
     return;
   }
   // Read-modify-write of the span so elements between the view's rows are kept.
-  const auto [first, last] = Span(t);
+  // Not a structured binding: C++17 lambdas may not capture one (clang refuses; gcc allows).
+  const int64_t first = Span(t).first, last = Span(t).second;
   std::vector<float> span(last - first + 1);
   rt.queue().Read(t.buffer, first * sizeof(float), span.size() * sizeof(float), span.data());
   ForEachElement(t, [&](int64_t flat, int64_t element) { span[element - first] = host[flat]; });
@@ -181,7 +182,7 @@ std::vector<float> Download(const cl::Runtime& rt, const Tensor& t) {
     rt.queue().Read(t.buffer, t.offset * sizeof(float), host.size() * sizeof(float), host.data());
     return host;
   }
-  const auto [first, last] = Span(t);
+  const int64_t first = Span(t).first, last = Span(t).second;  // (see Upload)
   std::vector<float> span(last - first + 1);
   rt.queue().Read(t.buffer, first * sizeof(float), span.size() * sizeof(float), span.data());
   ForEachElement(t, [&](int64_t flat, int64_t element) { host[flat] = span[element - first]; });
