@@ -47,7 +47,7 @@ foreach(src IN LISTS SILK_TEST_SOURCES)
   if(tier STREQUAL "cli")
     add_dependencies(${name} silk)
   endif()
-  # The cl tier and the training CLI tests (resume = uninterrupted) run once per GEMM backend
+  # The opencl tier (cl_) and the training CLI tests (resume = uninterrupted) run once per GEMM backend
   # (lib/compute/gemm.h), named with a suffix: Test.Name.cpu, Test.Name.clblast.
   if(tier STREQUAL "cl" OR name STREQUAL "cli_train_test")
     set(backends cpu clblast)
