@@ -30,6 +30,12 @@ if(SILK_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined
                       -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
+  # GCC 12 with the sanitizers at -O1 warns maybe-uninitialized inside <regex>'s std::function
+  # (libstdc++ headers, every test that uses std::regex): false positives, fatal under
+  # SILK_WERROR. Release and Debug keep the warning.
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    add_compile_options(-Wno-maybe-uninitialized)
+  endif()
 endif()
 # libFuzzer targets (tests/fuzz/, clang only): -DSILK_FUZZ=ON configures only the fuzz_*
 # executables (no OpenCL, CLBlast or GoogleTest needed), in a build folder of their own
