@@ -89,6 +89,7 @@ endif()
 
 add_subdirectory(dataio)
 add_subdirectory(lib)  # the lib/ layers of cmake/layers.cmake
+silk_check_layer_links()
 add_subdirectory(cli)
 add_subdirectory(bench)
 include(cmake/install.cmake)

@@ -61,3 +61,22 @@ function(silk_link_layer name)
   set_target_properties(silk_${name} PROPERTIES EXPORT_NAME ${name})
   add_library(silk::${name} ALIAS silk_${name})
 endfunction()
+
+# Fails the configure step if a layer's target links a silk_* target its entry does not list
+# (a target_link_libraries added by hand past silk_link_layer). Called once all are defined.
+function(silk_check_layer_links)
+  foreach(layer IN LISTS SILK_LAYERS)
+    if(NOT TARGET silk_${layer})
+      continue()
+    endif()
+    get_target_property(links silk_${layer} LINK_LIBRARIES)
+    foreach(link IN LISTS links)
+      if(link MATCHES "^silk(_|::)(.+)$")
+        if(NOT CMAKE_MATCH_2 IN_LIST SILK_LAYER_${layer}_USES)
+          message(FATAL_ERROR "silk_${layer} links ${link}, which cmake/layers.cmake does not "
+                              "let layer '${layer}' use")
+        endif()
+      endif()
+    endforeach()
+  endforeach()
+endfunction()
