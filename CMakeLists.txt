@@ -10,7 +10,7 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 add_compile_options(-Wall -Wextra)
 # Options (docs/building.md; CMakePresets.json has debug, release and asan):
-#   SILK_WERROR       warnings are errors (gcc 12 and clang 14 build silk without warnings)
+#   SILK_WERROR       warnings are errors (gcc 12 builds silk without warnings)
 #   SILK_SANITIZE     AddressSanitizer + UndefinedBehaviorSanitizer (below)
 #   SILK_BUILD_TESTS  the tests (tests/; needs GoogleTest); OFF builds silk and its libraries only
 #   SILK_FUZZ         only the libFuzzer targets (below)
