@@ -56,14 +56,6 @@ foreach(src IN LISTS SILK_TEST_SOURCES)
     set(backends ${SILK_TEST_GEMM})
     set(per_backend OFF)
   endif()
-  # Under the sanitizers, Open MPI leaks at exit in every rank (~120 KB in ~3,350 allocations,
-  # most in its plugins, which it has unloaded by then, so LeakSanitizer cannot name them for a
-  # suppression): leak detection is off for cli_mpi_test only; ASan's other checks and UBSan
-  # stay on (docs/reliability.md, "Sanitizers").
-  set(extra_env "")
-  if(SILK_SANITIZE AND name STREQUAL "cli_mpi_test")
-    set(extra_env ";ASAN_OPTIONS=detect_leaks=0:abort_on_error=0:detect_stack_use_after_return=0")
-  endif()
   foreach(backend IN LISTS backends)
     if(NOT per_backend)
       set(suffix "")
@@ -77,7 +69,7 @@ foreach(src IN LISTS SILK_TEST_SOURCES)
       # different binaries still run in parallel.
       PROPERTIES LABELS ${label}
                  RESOURCE_LOCK ${name}
-                 ENVIRONMENT "POCL_CACHE_DIR=${SILK_POCL_CACHE};SILK_KERNEL_CACHE=${SILK_KERNEL_CACHE};SILK_DEVICE=;SILK_GEMM=${backend}${extra_env}")
+                 ENVIRONMENT "POCL_CACHE_DIR=${SILK_POCL_CACHE};SILK_KERNEL_CACHE=${SILK_KERNEL_CACHE};SILK_DEVICE=;SILK_GEMM=${backend}")
   endforeach()
 endforeach()
 file(MAKE_DIRECTORY ${CMAKE_BINARY_DIR}/test-tmp)
