@@ -32,7 +32,7 @@ void ParseFrameRange(const std::string& text, int* first, int* last) {
 
 int Run(const Args& args) {
   namespace po = boost::program_options;
-  std::vector<std::string> inputs, gap_texts;
+  std::vector<std::string> inputs, gap_texts, key_texts;
   std::string out = "-", frames_text, title;
   int every = 0, height = 150;
   po::options_description opts("options");
@@ -40,6 +40,8 @@ int Run(const Args& args) {
                      "BVH file(s), one row each, same skeleton (- = stdin, once)")(
       "gap", po::value(&gap_texts)->multitoken(),
       "A:B: frames A+1..B-1 were generated (drawn blue, A and B red); repeatable")(
+      "key", po::value(&key_texts)->multitoken(),
+      "K[,K2...]: keys inside the gaps (silk fill --key), drawn red like A and B")(
       "frames", po::value(&frames_text),
       "FIRST:LAST frames to draw (default: 10 before the first gap to 10 after the last, "
       "else the whole clip)")("every", po::value(&every),
@@ -94,6 +96,15 @@ int Run(const Args& args) {
     if (gap.b >= frame_count || gap.b <= gap.a)
       throw Error("--gap " + GapName(gap) + " is not a gap of " + rows[0].label + " (" +
                   std::to_string(frame_count) + " frames)");
+  {
+    std::vector<int> keys;
+    for (const std::string& text : key_texts)
+      for (int key : ParseKeyList(text)) keys.push_back(key);
+    if (!keys.empty()) {
+      if (options.gaps.empty()) throw Error("--key needs the --gap it lies in");
+      options.keys = ValidateKeys(keys, options.gaps);
+    }
+  }
   const int span = options.last - options.first + 1;
   options.every = vm.count("every") ? every : std::max(1, (span + 39) / 40);
   options.figure_height = height;

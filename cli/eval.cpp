@@ -3,6 +3,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <iostream>
@@ -50,13 +51,19 @@ std::vector<int> ParseLengths(const std::string& text, int max_length) {
 
 // A trained model as a Method: its predictions are reconstructed through analytic IK on the
 // test files' skeleton, as `silk fill` would hand them to the user.
-Method ModelMethod(const std::string& model_path, const Benchmark& benchmark,
-                   const std::string& ik_mode, const std::string& device) {
+std::vector<Method> ModelMethods(const std::string& model_path, const Benchmark& benchmark,
+                                 const std::string& ik_mode, const std::string& device,
+                                 const EvalCondition& condition, bool foot_lock) {
   const Skeleton skeleton = ReadBvhFile(benchmark.test_files.at(0)).skeleton;
   auto model = std::make_shared<Inbetweener>(model_path, device);
   std::string name = model_path.substr(model_path.find_last_of('/') + 1);
-  return ModelBenchmarkMethod(model, skeleton, benchmark.stats.skeleton,
-                              FindIkChains(skeleton, ParseIkMode(ik_mode)), name);
+  const std::vector<IkChain> chains = FindIkChains(skeleton, ParseIkMode(ik_mode));
+  std::vector<Method> methods{ModelBenchmarkMethod(model, skeleton, benchmark.stats.skeleton,
+                                                   chains, name, condition)};
+  if (foot_lock)
+    methods.push_back(ModelBenchmarkMethod(model, skeleton, benchmark.stats.skeleton, chains,
+                                           name + " + foot-lock", condition, true));
+  return methods;
 }
 
 struct MethodScores {
@@ -65,19 +72,24 @@ struct MethodScores {
 };
 
 void PrintTable(const Benchmark& benchmark, const BenchmarkOptions& options,
-                const std::vector<int>& lengths, const std::vector<MethodScores>& scores) {
+                const std::vector<int>& lengths, const std::vector<MethodScores>& scores,
+                const std::string& conditions) {
   std::printf(
       "LaFAN1 protocol: %zu test windows (%d frames every %d) from %zu file(s) of subject(s)"
       " %s; L2P statistics from %d windows of subject(s) %s\n\n",
       benchmark.windows.size(), options.test_window, options.test_offset,
       benchmark.test_files.size(), FormatSubjectList(options.test_subjects).c_str(),
       benchmark.stats.window_count, FormatSubjectList(options.train_subjects).c_str());
-  const int name_width = 15;
+  if (!conditions.empty()) std::printf("given inside the gap: %s\n\n", conditions.c_str());
+  int name_width = 15;
+  for (const MethodScores& s : scores)
+    name_width = std::max(name_width, static_cast<int>(s.name.size()));
   const int block = static_cast<int>(lengths.size()) * 9;
   std::printf("%-*s", name_width, "");
-  std::printf(" | %-*s | %-*s | NPSS", block - 1, "L2Q", block - 1, "L2P");
+  std::printf(" | %-*s | %-*s | %-*s | foot skate (cm/frame)", block - 1, "L2Q", block - 1, "L2P",
+              block - 1, "NPSS");
   std::printf("\n%-*s", name_width, "length");
-  for (int m = 0; m < 3; ++m) {
+  for (int m = 0; m < 4; ++m) {
     std::printf(" |");
     for (int n : lengths) std::printf("%9d", n);
   }
@@ -90,12 +102,15 @@ void PrintTable(const Benchmark& benchmark, const BenchmarkOptions& options,
     for (const MetricResult& r : s.by_length) std::printf("%9.4f", r.l2p);
     std::printf(" |");
     for (const MetricResult& r : s.by_length) std::printf("%9.5f", r.npss);
+    std::printf(" |");
+    for (const MetricResult& r : s.by_length) std::printf("%9.4f", r.foot_skate);
     std::printf("\n");
   }
 }
 
 void PrintJson(const Benchmark& benchmark, const BenchmarkOptions& options,
-               const std::vector<int>& lengths, const std::vector<MethodScores>& scores) {
+               const std::vector<int>& lengths, const std::vector<MethodScores>& scores,
+               const EvalCondition& condition) {
   nlohmann::ordered_json out;
   out["protocol"] = "lafan1";
   out["data"] = options.folders;
@@ -110,19 +125,30 @@ void PrintJson(const Benchmark& benchmark, const BenchmarkOptions& options,
   out["context"] = options.context;
   out["forward_axis"] = FormatForwardAxis(benchmark.forward);
   out["lengths"] = lengths;
+  out["keys"] = condition.key_mid ? "mid" : "none";
+  out["root"] = condition.root_keep ? "keep" : "none";
+  std::vector<std::string> feet;
+  const Skeleton skeleton = ReadBvhFile(benchmark.test_files.at(0)).skeleton;
+  for (int foot : benchmark.feet) feet.push_back(skeleton.joints[foot].name);
+  out["feet"] = feet;
   nlohmann::ordered_json methods = nlohmann::ordered_json::array();
   for (const MethodScores& s : scores) {
     nlohmann::ordered_json m;
     m["name"] = s.name;
-    std::vector<double> l2q, l2p, npss;
+    std::vector<double> l2q, l2p, npss, skate;
+    std::vector<long long> contacts;
     for (const MetricResult& r : s.by_length) {
       l2q.push_back(r.l2q);
       l2p.push_back(r.l2p);
       npss.push_back(r.npss);
+      skate.push_back(r.foot_skate);
+      contacts.push_back(r.contact_frames);
     }
     m["l2q"] = l2q;
     m["l2p"] = l2p;
     m["npss"] = npss;
+    m["foot_skate"] = skate;
+    m["contact_frames"] = contacts;
     methods.push_back(m);
   }
   out["methods"] = methods;
@@ -132,7 +158,9 @@ void PrintJson(const Benchmark& benchmark, const BenchmarkOptions& options,
 int Run(const Args& args) {
   po::options_description options("Options");
   std::vector<std::string> folders, models;
-  std::string train, test, lengths_text, forward_text, ik_mode, device;
+  std::string train, test, lengths_text, forward_text, ik_mode, device, keys = "none",
+                                                                     root = "none",
+                                                                     foot_lock = "off";
   options.add_options()(
       "data", po::value(&folders)->multitoken()->composing()->required(),
       "folder(s) with LaFAN1-style BVH files named <theme><take>_subject<N>[_...].bvh (required)")(
@@ -148,7 +176,14 @@ int Run(const Args& args) {
       "trained model file(s) to evaluate as well")(
       "ik", po::value(&ik_mode)->default_value("legs"),
       "IK on model predictions before scoring: none | legs | limbs")(
-      "device", po::value(&device), "OpenCL device for --model (substring of its name)");
+      "device", po::value(&device), "OpenCL device for --model (substring of its name)")(
+      "keys", po::value(&keys)->default_value(keys),
+      "none | mid: every method is also given the frame at the gap's middle")(
+      "root", po::value(&root)->default_value(root),
+      "none | keep: every method is given the ground truth's root path (position on the "
+      "ground and facing) inside the gap")(
+      "foot-lock", po::value(&foot_lock)->default_value(foot_lock),
+      "off | auto: also score each --model with silk fill's --foot-lock auto");
   AddGemmOption(options);
   po::variables_map vm;
   if (!ParseOrHelp(args, "eval", "--data DIR [DIR ...] [options]",
@@ -170,8 +205,19 @@ int Run(const Args& args) {
   }
   const std::vector<int> lengths =
       ParseLengths(lengths_text, benchmark_options.test_window - benchmark_options.context - 1);
-  std::vector<Method> methods = {ZeroVelocityMethod(benchmark_options.context),
-                                 InterpolationMethod(benchmark_options.context)};
+  if (keys != "none" && keys != "mid") throw Error("--keys '" + keys + "': expected none or mid");
+  if (root != "none" && root != "keep") throw Error("--root '" + root + "': expected none or keep");
+  if (foot_lock != "off" && foot_lock != "auto")
+    throw Error("--foot-lock '" + foot_lock + "': expected off or auto");
+  if (foot_lock == "auto" && models.empty()) throw Error("--foot-lock auto needs a --model");
+  EvalCondition condition;
+  condition.key_mid = keys == "mid";
+  condition.root_keep = root == "keep";
+  std::string conditions;
+  if (condition.key_mid) conditions = "the key at the gap's middle (--keys mid)";
+  if (condition.root_keep)
+    conditions += std::string(conditions.empty() ? "" : "; ") +
+                  "the ground truth's root path (--root keep)";
   ParseIkMode(ik_mode);  // a bad --ik fails before the data is loaded
 
   const bool tty = isatty(STDERR_FILENO) != 0;
@@ -183,8 +229,13 @@ int Run(const Args& args) {
   }
   const auto start = std::chrono::steady_clock::now();
   const Benchmark benchmark = LoadBenchmark(benchmark_options);
+  std::vector<Method> methods = {
+      GroundTruthMethod(benchmark_options.context),
+      ZeroVelocityMethod(benchmark_options.context, condition, benchmark.forward),
+      InterpolationMethod(benchmark_options.context, condition, benchmark.forward)};
   for (const std::string& model : models)
-    methods.push_back(ModelMethod(model, benchmark, ik_mode, device));
+    for (Method& m : ModelMethods(model, benchmark, ik_mode, device, condition, foot_lock == "auto"))
+      methods.push_back(std::move(m));
   const double load_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   std::fprintf(stderr,
@@ -202,9 +253,9 @@ int Run(const Args& args) {
     scores.push_back(s);
   }
   if (vm.count("json")) {
-    PrintJson(benchmark, benchmark_options, lengths, scores);
+    PrintJson(benchmark, benchmark_options, lengths, scores, condition);
   } else {
-    PrintTable(benchmark, benchmark_options, lengths, scores);
+    PrintTable(benchmark, benchmark_options, lengths, scores, conditions);
   }
   return 0;
 }

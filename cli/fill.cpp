@@ -20,6 +20,7 @@
 #include "lib/util/atomic_file.h"
 #include "lib/util/error.h"
 #include "lib/windows/gaps.h"
+#include "lib/windows/layout.h"
 
 namespace silk::cli {
 
@@ -101,14 +102,30 @@ int Run(const Args& args) {
       "ik", po::value<std::string>()->default_value("legs"),
       "two-bone IK on none, legs or limbs when generated poses become BVH channels")(
       "ik-chains", po::value<std::string>(),
-      "explicit IK chains by joint name, \"A,B,C;D,E,F\" (replaces --ik's chains)");
+      "explicit IK chains by joint name, \"A,B,C;D,E,F\" (replaces --ik's chains)")(
+      "key", po::value<std::vector<std::string>>()->composing(),
+      "K[,K2...]: frames inside a gap (A < K < B) kept exactly; the rest of the gap is "
+      "generated around them (repeatable)")(
+      "root", po::value<std::string>(),
+      "keep: the root's trajectory and facing inside the gaps are the input's; FILE.bvh: "
+      "taken from that clip of the same skeleton (moved to start at frame A)")(
+      "foot-lock", po::value<std::string>()->default_value("off"),
+      "auto: pin each planted foot inside the gaps (two-bone IK, easing in and out); off")(
+      "feet", po::value<std::string>(),
+      "foot joints for --foot-lock, by name, e.g. LeftFoot,RightFoot (default: the leg chains' "
+      "ends)")(
+      "contact-height", po::value<double>()->default_value(ContactThresholds{}.height),
+      "a foot is planted below this height (file units above y = 0) ...")(
+      "contact-speed", po::value<double>()->default_value(ContactThresholds{}.speed),
+      "... and below this horizontal speed (file units per frame)");
   po::positional_options_description positional;
   positional.add("input", 1);
   AddGemmOption(options);
   po::variables_map vm;
   if (!ParseOrHelp(args, "fill",
                    "[IN|-] --gap A:B [--gap C:D ...] [--interp | --model M] [-o OUT|-] "
-                   "[--output-format bvh|feat] [--ik none|legs|limbs]",
+                   "[--output-format bvh|feat] [--ik none|legs|limbs] [--key K,...] "
+                   "[--root keep|FILE.bvh] [--foot-lock auto|off]",
                    "Generates frames A+1..B-1 of each gap from the 10 frames up to A and the "
                    "keyframe B. Input and output are BVH or silk feature streams; frames outside "
                    "the gaps are copied unchanged. Gaps must not overlap, and each gap's 10 "
@@ -121,6 +138,23 @@ int Run(const Args& args) {
   for (const std::string& text : vm["gap"].as<std::vector<std::string>>()) {
     gaps.push_back(ParseGap(text));
   }
+  std::vector<int> keys;
+  if (vm.count("key"))
+    for (const std::string& text : vm["key"].as<std::vector<std::string>>())
+      for (int key : ParseKeyList(text)) keys.push_back(key);
+  const std::string root_option = vm.count("root") ? vm["root"].as<std::string>() : "";
+  if (vm.count("root") && root_option.empty())
+    throw Error("--root: expected keep or a BVH file of the same skeleton");
+  const std::string foot_lock = vm["foot-lock"].as<std::string>();
+  if (foot_lock != "auto" && foot_lock != "off")
+    throw Error("--foot-lock '" + foot_lock + "': expected auto or off");
+  if (vm.count("feet") && foot_lock != "auto") throw Error("--feet needs --foot-lock auto");
+  ContactThresholds contacts;
+  contacts.height = vm["contact-height"].as<double>();
+  contacts.speed = vm["contact-speed"].as<double>();
+  if (!(contacts.height > 0) || !(contacts.speed > 0))
+    throw Error("--contact-height and --contact-speed must be positive");
+  const bool control_wanted = !keys.empty() || !root_option.empty() || foot_lock == "auto";
   const bool interp = vm["interp"].as<bool>();
   if (interp && vm.count("model")) throw Error("--interp and --model exclude each other");
   const std::string model_path =
@@ -150,6 +184,48 @@ int Run(const Args& args) {
                                           vm.count("device") ? vm["device"].as<std::string>() : "");
   }
   const std::string method = interp ? "interpolation" : "the model " + model_path;
+  if (model && (!keys.empty() || !root_option.empty()) && !model->known_mask())
+    throw Error(model_path +
+                " has no known-mask inputs: it cannot keep keys inside a gap or follow a given "
+                "root path (a model fine-tuned with silk train --extra-keys / --known-root can)");
+  // The control of the fill: keys, root path, foot lock (checked against the clip below).
+  auto make_control = [&](const Skeleton& skeleton, const FeatureRig& rig,
+                          const PoseMatrix* clip_poses, const std::vector<Gap>& valid_gaps) {
+    FillControl control;
+    control.keys = ValidateKeys(keys, valid_gaps);
+    if (!root_option.empty()) {
+      control.root = true;
+      if (root_option != "keep") {
+        const Motion other = ParseBvh(ReadWholeFile(root_option), root_option);
+        const Skeleton& a = skeleton;
+        const Skeleton& b = other.skeleton;
+        std::string difference;
+        if (a.joint_count() != b.joint_count()) {
+          difference = std::to_string(b.joint_count()) + " joints, the input " +
+                       std::to_string(a.joint_count());
+        } else {
+          for (int j = 0; j < a.joint_count() && difference.empty(); ++j)
+            if (a.joints[j].name != b.joints[j].name || a.joints[j].parent != b.joints[j].parent)
+              difference = "joint " + std::to_string(j) + " is '" + b.joints[j].name +
+                           "' there, '" + a.joints[j].name + "' in the input";
+        }
+        if (!difference.empty())
+          throw Error("--root " + root_option + " has another skeleton than the input (" +
+                      difference + "): the root path must come from a clip of the same skeleton");
+        control.root_path = AlignedRootPath(*clip_poses, PosesOf(other, rig), valid_gaps);
+      }
+    }
+    if (foot_lock == "auto") {
+      control.feet = vm.count("feet") ? ParseFootJoints(skeleton, vm["feet"].as<std::string>())
+                                      : FindFootJoints(skeleton);
+      if (control.feet.empty())
+        throw Error("--foot-lock auto: no foot joints found by name (LeftFoot, Foot_L, ...): "
+                    "name them with --feet A,B");
+      control.parents = JointParents(skeleton);
+      control.contacts = contacts;
+    }
+    return control;
+  };
 
   if (bvh_input) {
     Motion motion = ParseBvh(bytes, source_name);
@@ -159,12 +235,23 @@ int Run(const Args& args) {
     const std::vector<IkChain> chains =
         vm.count("ik-chains") ? ParseIkChains(motion.skeleton, vm["ik-chains"].as<std::string>())
                               : FindIkChains(motion.skeleton, ik_mode);
-    const bool need_rig = !interp || output_format == Format::kFeat;
+    const bool need_rig = !interp || output_format == Format::kFeat || control_wanted;
     // Poses for a model are computed with the rig it was trained with.
     const FeatureRig rig = model      ? model->rig()
                            : need_rig ? DetectFeatureRig(motion)
                                       : FeatureRig{};
-    if (interp) {
+    if (foot_lock == "auto" && chains.empty())
+      throw Error("--foot-lock auto pins the feet through the leg IK: it needs --ik legs or "
+                  "limbs (or --ik-chains) for BVH input");
+    if (control_wanted) {
+      const PoseMatrix clip_poses = root_option.empty() || root_option == "keep"
+                                        ? PoseMatrix()
+                                        : PosesOf(motion, rig);
+      const FillControl control = make_control(motion.skeleton, rig, &clip_poses, gaps);
+      const PoseFiller filler =
+          interp ? InterpolationFiller() : ModelFiller(*model, motion.skeleton, rig);
+      FillMotion(&motion, rig, gaps, filler, chains, control);
+    } else if (interp) {
       InterpolateMotionGaps(&motion, gaps);
     } else {
       FillMotion(&motion, rig, gaps, ModelFiller(*model, motion.skeleton, rig), chains);
@@ -188,7 +275,8 @@ int Run(const Args& args) {
                               : FindIkChains(skeleton, ik_mode);
     const PoseFiller filler =
         interp ? InterpolationFiller() : ModelFiller(*model, skeleton, clip.header.rig);
-    FillPoses(&clip.poses, 1.0 / clip.header.frame_time, gaps, filler);
+    const FillControl control = make_control(skeleton, clip.header.rig, &clip.poses, gaps);
+    FillPoses(&clip.poses, 1.0 / clip.header.frame_time, gaps, filler, control);
     if (output_format == Format::kFeat) {
       WriteFileAtomically(output, FormatFeatureStream(clip));
     } else {

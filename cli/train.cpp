@@ -70,7 +70,14 @@ int RunTrain(const Args& args) {
       "window-offset", po::value(&o.data_options.window_offset)->default_value(5),
       "frames between training windows (the paper's 5; 20 is the old default)")(
       "max-missing", po::value(&o.data_options.max_missing)->default_value(kMaxMissing),
-      "longest gap drawn in training (the design's 30); windows are 10 + N + 2 frames");
+      "longest gap drawn in training (the design's 30); windows are 10 + N + 2 frames")(
+      "extra-keys", po::value(&o.extra_keys)->default_value(0.0),
+      "probability per window of 1-3 known frames inside the gap (adds the known-mask inputs)")(
+      "known-root", po::value(&o.known_root)->default_value(0.0),
+      "probability per window of a known root path inside the gap (adds the known-mask inputs)")(
+      "init-from", po::value(&o.init_from),
+      "start from this model file's weights, statistics, sizes and step (fine-tune; new input "
+      "columns start at zero)");
   po::positional_options_description positional;
   AddGemmOption(opts);
   po::variables_map vm;

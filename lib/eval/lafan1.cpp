@@ -12,6 +12,7 @@
 #include "dataio/bvh.h"
 #include "dataio/features.h"
 #include "lib/util/error.h"
+#include "lib/windows/contacts.h"
 
 namespace silk {
 
@@ -350,6 +351,7 @@ Benchmark LoadBenchmark(const BenchmarkOptions& options) {
     if (!SameHierarchy(clip.fk_skeleton, benchmark.stats.skeleton)) {
       throw Error(path + ": its skeleton differs from the training files'");
     }
+    if (benchmark.feet.empty()) benchmark.feet = FindFootJoints(clip.skeleton);
     for (int start :
          WindowStarts(clip.local.frame_count, options.test_window, options.test_offset)) {
       benchmark.windows.push_back(

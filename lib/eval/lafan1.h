@@ -169,6 +169,7 @@ struct Benchmark {
   std::vector<BenchmarkWindow> windows;  // test windows, files sorted by name, then by start
   int context = 10;
   ForwardAxis forward;  // the one used (detected or given)
+  std::vector<int> feet;  // foot joints of the test skeleton (FindFootJoints), for foot skate
 };
 
 // Loads each selected file once. Throws silk::Error if no train or no test file is found, if

@@ -26,10 +26,16 @@ PoseMatrix BenchmarkWindowPoses(const BenchmarkSkeleton& fk_skeleton, const Benc
 
 Method PoseFillerBenchmarkMethod(PoseFiller filler, const FeatureRig& rig, const Skeleton& skeleton,
                                  const BenchmarkSkeleton& fk_skeleton,
-                                 const std::vector<IkChain>& ik_chains, const std::string& name) {
+                                 const std::vector<IkChain>& ik_chains, const std::string& name,
+                                 const EvalCondition& condition, bool foot_lock) {
   Method method;
   method.name = name;
-  method.predict_batch = [filler, rig, skeleton, fk_skeleton, ik_chains](
+  method.condition = condition;
+  const std::vector<int> feet = foot_lock ? FindFootJoints(skeleton) : std::vector<int>();
+  if (foot_lock && feet.empty())
+    throw Error(name + ": foot lock: no foot joints found in the skeleton");
+  const std::vector<int> parents = JointParents(skeleton);
+  method.predict_batch = [filler, rig, skeleton, fk_skeleton, ik_chains, condition, feet, parents](
                              const std::vector<const BenchmarkWindow*>& windows, int n,
                              std::vector<LocalClip>* predictions) {
     if (windows.empty()) return;
@@ -39,13 +45,20 @@ Method PoseFillerBenchmarkMethod(PoseFiller filler, const FeatureRig& rig, const
     const int used = std::min(context + n + 2, windows[0]->local.frame_count);
     std::vector<GapWindow> gap_windows;
     std::vector<PoseMatrix> all_poses;
+    FillControl control;
+    if (condition.key_mid) control.keys = {context + KeyIndexOf(n)};
+    control.root = condition.root_keep;  // the ground truth's own trajectory
     for (const BenchmarkWindow* w : windows) {
       all_poses.push_back(BenchmarkWindowPoses(fk_skeleton, *w, rig, used));
       gap_windows.push_back(
-          GapWindowsOf(all_poses.back(), 30.0, {Gap{context - 1, context + n}})[0]);
+          GapWindowsOf(all_poses.back(), 30.0, {Gap{context - 1, context + n}}, control)[0]);
     }
     std::vector<PoseMatrix> generated(windows.size());
     filler(gap_windows, &generated);
+    for (size_t i = 0; i < windows.size(); ++i) {
+      ApplyKnownRows(gap_windows[i], &generated[i]);
+      if (!feet.empty()) LockFeet(gap_windows[i], feet, parents, ContactThresholds(), &generated[i]);
+    }
     ReconstructOptions reconstruct;
     reconstruct.ik_chains = ik_chains;
     for (size_t i = 0; i < windows.size(); ++i) {
@@ -74,14 +87,19 @@ Method PoseFillerBenchmarkMethod(PoseFiller filler, const FeatureRig& rig, const
 
 Method ModelBenchmarkMethod(std::shared_ptr<Inbetweener> model, const Skeleton& skeleton,
                             const BenchmarkSkeleton& fk_skeleton,
-                            const std::vector<IkChain>& ik_chains, const std::string& name) {
+                            const std::vector<IkChain>& ik_chains, const std::string& name,
+                            const EvalCondition& condition, bool foot_lock) {
   model->CheckInput(skeleton, model->rig());
+  if ((condition.key_mid || condition.root_keep) && !model->known_mask())
+    throw Error(model->path() +
+                " has no known-mask inputs: it cannot be scored with --keys mid or --root keep");
   // The filler keeps the model alive as long as the method exists.
   PoseFiller filler = [model](const std::vector<GapWindow>& windows,
                               std::vector<PoseMatrix>* generated) {
     model->Predict(windows, generated);
   };
-  return PoseFillerBenchmarkMethod(filler, model->rig(), skeleton, fk_skeleton, ik_chains, name);
+  return PoseFillerBenchmarkMethod(filler, model->rig(), skeleton, fk_skeleton, ik_chains, name,
+                                   condition, foot_lock);
 }
 
 }  // namespace silk

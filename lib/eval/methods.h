@@ -18,9 +18,13 @@ namespace silk {
 // gap (all windows of a length in one call), and the prediction is scored as a user receives
 // it: reconstructed to local rotations and root position through analytic IK on `ik_chains`
 // of `skeleton` (the test files' skeleton), as `silk fill` writes a BVH.
+// With `condition` the filler's windows hold the key / the ground truth's root path
+// (FillControl), and with `foot_lock` the generated rows go through LockFeet (the skeleton's
+// FindFootJoints, default thresholds) before the IK.
 Method PoseFillerBenchmarkMethod(PoseFiller filler, const FeatureRig& rig, const Skeleton& skeleton,
                                  const BenchmarkSkeleton& fk_skeleton,
-                                 const std::vector<IkChain>& ik_chains, const std::string& name);
+                                 const std::vector<IkChain>& ik_chains, const std::string& name,
+                                 const EvalCondition& condition = {}, bool foot_lock = false);
 
 // Poses (PoseOfGlobal layout) of frames 0 .. frames-1 of a benchmark window.
 PoseMatrix BenchmarkWindowPoses(const BenchmarkSkeleton& fk_skeleton, const BenchmarkWindow& window,
@@ -30,6 +34,7 @@ PoseMatrix BenchmarkWindowPoses(const BenchmarkSkeleton& fk_skeleton, const Benc
 // that `skeleton` suits the model.
 Method ModelBenchmarkMethod(std::shared_ptr<Inbetweener> model, const Skeleton& skeleton,
                             const BenchmarkSkeleton& fk_skeleton,
-                            const std::vector<IkChain>& ik_chains, const std::string& name);
+                            const std::vector<IkChain>& ik_chains, const std::string& name,
+                            const EvalCondition& condition = {}, bool foot_lock = false);
 
 }  // namespace silk

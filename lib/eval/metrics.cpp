@@ -47,36 +47,96 @@ std::vector<double> InterpolationWeights(int n) {
   return weights;
 }
 
-Method ZeroVelocityMethod(int context) {
+int KeyIndexOf(int n) {
+  const int a = -1, b = n;  // transition indices of the gap's keyframes
+  return a + (b - a) / 2;
+}
+
+namespace {
+
+// --root keep for a baseline: the root's horizontal position and facing of the ground truth.
+void KeepRoot(const LocalClip& gt, int context, int n, const ForwardAxis& forward,
+              LocalClip* prediction) {
+  for (int k = 0; k < n; ++k) {
+    const Quat& truth = gt.rotation(context + k, 0);
+    Quat& root = prediction->rotation(k, 0);
+    const Quat turn = FacingYaw(truth, forward) * FacingYaw(root, forward).inverse();
+    root = (turn * root).normalized();
+    prediction->root_positions[k].x() = gt.root_positions[context + k].x();
+    prediction->root_positions[k].z() = gt.root_positions[context + k].z();
+  }
+}
+
+// The known frames of the transition: -1 (the last context frame), the key (--keys mid), n
+// (the target); indices k of window frame context + k.
+std::vector<int> KnownIndices(const EvalCondition& condition, int n) {
+  std::vector<int> known{-1};
+  if (condition.key_mid) known.push_back(KeyIndexOf(n));
+  known.push_back(n);
+  return known;
+}
+
+}  // namespace
+
+Method ZeroVelocityMethod(int context, const EvalCondition& condition, const ForwardAxis& forward) {
   Method method;
   method.name = "zero-velocity";
-  method.predict = [context](const BenchmarkWindow& window, int n, LocalClip* prediction) {
+  method.condition = condition;
+  method.predict = [context, condition, forward](const BenchmarkWindow& window, int n,
+                                                 LocalClip* prediction) {
     const LocalClip& gt = window.local;
+    const int key = condition.key_mid ? KeyIndexOf(n) : n;
     for (int k = 0; k < n; ++k) {
+      const int source = k >= key ? context + key : context - 1;
       for (int j = 0; j < gt.joint_count; ++j) {
-        prediction->rotation(k, j) = gt.rotation(context - 1, j);
+        prediction->rotation(k, j) = gt.rotation(source, j);
       }
-      prediction->root_positions[k] = gt.root_positions[context - 1];
+      prediction->root_positions[k] = gt.root_positions[source];
     }
+    if (condition.root_keep) KeepRoot(gt, context, n, forward, prediction);
   };
   return method;
 }
 
-Method InterpolationMethod(int context) {
+Method InterpolationMethod(int context, const EvalCondition& condition, const ForwardAxis& forward) {
   Method method;
   method.name = "interpolation";
+  method.condition = condition;
+  method.predict = [context, condition, forward](const BenchmarkWindow& window, int n,
+                                                 LocalClip* prediction) {
+    const LocalClip& gt = window.local;
+    const std::vector<int> known = KnownIndices(condition, n);
+    for (size_t s = 0; s + 1 < known.size(); ++s) {
+      const int from = known[s], to = known[s + 1];
+      const int last = context + from;
+      const int target = context + to;
+      const std::vector<double> weights = InterpolationWeights(to - from - 1);
+      for (int k = from + 1; k < to; ++k) {
+        const double w = weights[k - from - 1];
+        for (int j = 0; j < gt.joint_count; ++j) {
+          prediction->rotation(k, j) = Slerp(gt.rotation(last, j), gt.rotation(target, j), w);
+        }
+        prediction->root_positions[k] =
+            (1.0 - w) * gt.root_positions[last] + w * gt.root_positions[target];
+      }
+      if (to < n) {  // the key itself
+        for (int j = 0; j < gt.joint_count; ++j) prediction->rotation(to, j) = gt.rotation(target, j);
+        prediction->root_positions[to] = gt.root_positions[target];
+      }
+    }
+    if (condition.root_keep) KeepRoot(gt, context, n, forward, prediction);
+  };
+  return method;
+}
+
+Method GroundTruthMethod(int context) {
+  Method method;
+  method.name = "ground truth";
   method.predict = [context](const BenchmarkWindow& window, int n, LocalClip* prediction) {
     const LocalClip& gt = window.local;
-    const int last = context - 1;
-    const int target = context + n;
-    const std::vector<double> weights = InterpolationWeights(n);
     for (int k = 0; k < n; ++k) {
-      const double w = weights[k];
-      for (int j = 0; j < gt.joint_count; ++j) {
-        prediction->rotation(k, j) = Slerp(gt.rotation(last, j), gt.rotation(target, j), w);
-      }
-      prediction->root_positions[k] =
-          (1.0 - w) * gt.root_positions[last] + w * gt.root_positions[target];
+      for (int j = 0; j < gt.joint_count; ++j) prediction->rotation(k, j) = gt.rotation(context + k, j);
+      prediction->root_positions[k] = gt.root_positions[context + k];
     }
   };
   return method;
@@ -193,7 +253,10 @@ MetricResult EvaluateMethod(const Benchmark& benchmark, const Method& method, in
   }
   MetricResult result;
   result.n = n;
-  double l2p_sum = 0.0, l2q_sum = 0.0;
+  double l2p_sum = 0.0, l2q_sum = 0.0, skate_sum = 0.0;
+  long long scored_frames = 0;
+  const int key = method.condition.key_mid ? KeyIndexOf(n) : -1;
+  const ContactThresholds thresholds;
   const int dims = 4 * joints;
   NpssAccumulator npss(n);
   std::vector<double> gt_series(static_cast<size_t>(n) * dims),
@@ -248,17 +311,35 @@ MetricResult EvaluateMethod(const Benchmark& benchmark, const Method& method, in
             pred_series[static_cast<size_t>(t) * dims + 4 * j + k] = pred_rot[j].coeffs()[c];
           }
         }
+        if (t == key) continue;  // given exactly to every method
         l2p_sum += PositionError(pred_pos, gt_pos, benchmark.stats.position_std);
         l2q_sum += QuaternionError(pred_rot, gt_rot);
+        ++scored_frames;
+      }
+      // Foot skate: contacts of the ground truth (anchor frame + transition), speeds of the
+      // prediction, each frame from the one before (the anchor for the first).
+      for (int foot : benchmark.feet) {
+        std::vector<Vec3> truth(n + 1);
+        for (int t = 0; t <= n; ++t) truth[t] = gt.position(t, foot);
+        const std::vector<char> contact = DetectContacts(truth, thresholds);
+        for (int t = 0; t < n; ++t) {
+          if (!contact[t + 1]) continue;
+          const Vec3 previous = t == 0 ? gt.position(0, foot) : pred.position(t - 1, foot);
+          const Vec3 current = pred.position(t, foot);
+          skate_sum += std::hypot(current.x() - previous.x(), current.z() - previous.z());
+          ++result.contact_frames;
+        }
       }
       for (int d = 0; d < dims; ++d) npss.Add(&gt_series[d], &pred_series[d], dims);
       ++result.windows;
     }
   }
   if (result.windows == 0) throw Error("evaluate: the benchmark has no test window");
-  const double frames = static_cast<double>(result.windows) * n;
+  const double frames = static_cast<double>(std::max<long long>(scored_frames, 1));
   result.l2p = l2p_sum / frames;
   result.l2q = l2q_sum / frames;
+  if (!benchmark.feet.empty())
+    result.foot_skate = result.contact_frames > 0 ? skate_sum / result.contact_frames : 0.0;
   result.npss = npss.Value();
   return result;
 }

@@ -19,11 +19,24 @@
 #include <vector>
 
 #include "lib/eval/lafan1.h"
+#include "lib/windows/contacts.h"
 
 namespace silk {
 
+// What a method is given besides the context and the target (issue 18, docs/benchmark.md
+// "Animator control"): --keys mid, one more key at the gap's middle (KeyIndexOf), --root keep,
+// the ground truth's root trajectory (horizontal root position and facing) inside the gap.
+struct EvalCondition {
+  bool key_mid = false;
+  bool root_keep = false;
+};
+// The transition index k (window frame context + k) of the --keys mid key: the gap runs from
+// a = context - 1 to b = context + n, the key is a + (b - a) / 2 (integer division).
+int KeyIndexOf(int n);
+
 struct Method {
   std::string name;
+  EvalCondition condition;  // what the method was built to use; EvaluateMethod scores the same
   std::function<void(const BenchmarkWindow& window, int n, LocalClip* prediction)> predict;
   // Optional: predictions[i] belongs to windows[i]; each is pre-sized like `predict`'s.
   std::function<void(const std::vector<const BenchmarkWindow*>& windows, int n,
@@ -31,11 +44,18 @@ struct Method {
       predict_batch;
 };
 
-// Every transition frame = the last context frame (local rotations and root position).
-Method ZeroVelocityMethod(int context = 10);
+// Every transition frame = the last context frame (local rotations and root position); with
+// key_mid the key from the key on. With root_keep (both baselines) the root's horizontal
+// position is the ground truth's and its rotation is turned about Y to the ground truth's
+// facing (FacingYaw with `forward`).
+Method ZeroVelocityMethod(int context = 10, const EvalCondition& condition = {},
+                          const ForwardAxis& forward = {});
 // Root LERP and per-joint local SLERP (root included) between the last context frame and the
-// target, weights k / (n + 1), k = 1..n.
-Method InterpolationMethod(int context = 10);
+// target, weights k / (n + 1), k = 1..n; with key_mid piecewise through the key.
+Method InterpolationMethod(int context = 10, const EvalCondition& condition = {},
+                           const ForwardAxis& forward = {});
+// The ground truth itself (L2P/L2Q/NPSS 0): the reference for the foot-skate column.
+Method GroundTruthMethod(int context = 10);
 
 // Weights k / (n + 1), k = 1..n.
 std::vector<double> InterpolationWeights(int n);
@@ -84,11 +104,19 @@ struct MetricResult {
   double l2p = 0.0;
   double l2q = 0.0;
   double npss = 0.0;
+  // Foot skate: the mean horizontal speed (file units per frame, cm for LaFAN1) of the
+  // benchmark's foot joints over the transition frames where the ground truth has that foot in
+  // contact (DetectContacts, default thresholds, on the ground truth); the speed of frame t is
+  // measured from frame t-1 (the last context frame for the first). -1 without feet.
+  double foot_skate = -1.0;
+  long long contact_frames = 0;  // (foot, frame) pairs in contact in the ground truth
 };
 
 // Scores `method` on every window of `benchmark` at transition length n (the same windows for
-// every n). Throws silk::Error if a window is shorter than context + n + 1 frames or a
-// prediction has the wrong size or non-finite values.
+// every n). With method.condition.key_mid the key frame is left out of L2P and L2Q (every
+// method gets it exactly; NPSS needs the whole series and keeps it). Throws silk::Error if a
+// window is shorter than context + n + 1 frames or a prediction has the wrong size or
+// non-finite values.
 MetricResult EvaluateMethod(const Benchmark& benchmark, const Method& method, int n);
 
 }  // namespace silk

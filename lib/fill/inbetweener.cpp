@@ -76,27 +76,39 @@ void Inbetweener::Predict(const std::vector<GapWindow>& windows,
         if (static_cast<int>(parents_.size()) != w.joints)
           throw Error(path_ + ": the model's skeleton has " + std::to_string(parents_.size()) +
                       " joints, the input " + std::to_string(w.joints));
-        for (int t = 0; local && t < frames; ++t)
-          if (t < kFillContextFrames || t >= kFillContextFrames + missing)
-            LocalPoseOfRootPose(poses.row(t).data(), parents_, poses.row(t).data());
-        auto put = [&](int t, const double* raw) {
-          float* row = input.data() + (k * frames + t) * config.d_in;
-          for (int c = 0; c < config.d_in; ++c)
-            row[c] = static_cast<float>((raw[c] - norm_.input_mean[c]) / norm_.input_std[c]);
+        auto known_of = [&](int t) {
+          if (t < kFillContextFrames || t >= kFillContextFrames + missing) return RowKnown::kAll;
+          if (w.is_key_row(t)) return RowKnown::kKey;
+          return w.root_given ? RowKnown::kRootOnly : RowKnown::kNone;
         };
-        std::vector<double> raw(config.d_in);
+        // Rows with a whole pose (context, keys, target) in local rotations for --pose-space
+        // local; a root-only row has no rotations to convert.
+        for (int t = 0; local && t < frames; ++t)
+          if (known_of(t) == RowKnown::kAll || known_of(t) == RowKnown::kKey)
+            LocalPoseOfRootPose(poses.row(t).data(), parents_, poses.row(t).data());
+        const int values = InputValueCount(w.joints, options_);
+        auto put = [&](int t, const double* raw, RowKnown known) {
+          WriteInputRow(raw, known, w.joints, norm_, options_,
+                        input.data() + (k * frames + t) * config.d_in);
+        };
+        std::vector<double> raw(values);
         for (int t = 0; t < frames; ++t) {
-          if (t >= kFillContextFrames && t < kFillContextFrames + missing) continue;
-          for (int c = 0; c < config.d_in; ++c)
+          const RowKnown known = known_of(t);
+          if (known == RowKnown::kNone) continue;  // zero in normalised space
+          for (int c = 0; c < values; ++c)
             raw[c] = c < pose_size ? poses(t, c) : w.velocities(t, c - pose_size);
-          put(t, raw.data());
+          put(t, raw.data(), known);
         }
         if (options_.fill == MissingFill::kSlerp) {
+          if (!w.keys.empty() || w.root_given)
+            throw Error(path_ + ": a model trained with --fill slerp cannot take keys inside a "
+                        "gap or a given root path");
           const std::vector<double> filled =
               SlerpMissingInputs(poses.row(w.anchor_row()).data(), poses.row(w.target_row()).data(),
                                  parents_, missing, w.fps, options_);
           for (int m = 0; m < missing; ++m)
-            put(kFillContextFrames + m, filled.data() + static_cast<size_t>(m) * config.d_in);
+            put(kFillContextFrames + m, filled.data() + static_cast<size_t>(m) * values,
+                RowKnown::kAll);
         }  // else the missing rows stay zero in normalised space
       }
       arena_->Reset();
@@ -118,6 +130,7 @@ void Inbetweener::Predict(const std::vector<GapWindow>& windows,
           for (int m = 0; m < missing; ++m)
             RootPoseOfLocalPose(rows.row(m).data(), parents_, rows.row(m).data());
         WorldOfCanonical(w, &rows);
+        ApplyKnownRows(w, &rows);  // keys and a given root path exactly as given
         (*generated)[members[begin + k]] = std::move(rows);
       }
     }

@@ -30,6 +30,8 @@ class Inbetweener {
   const std::string& path() const { return path_; }
   // The rig the model was trained with (pelvis and forward axis), to compute input features.
   FeatureRig rig() const { return rig_; }
+  // Whether the model has the known-mask inputs (keys inside a gap, a given root path).
+  bool known_mask() const { return options_.known_mask; }
   // Refuses (silk::Error naming the first difference) input of another skeleton, or poses
   // computed with another rig (pelvis, forward axis).
   void CheckInput(const Skeleton& skeleton, const FeatureRig& input_rig) const;

@@ -116,6 +116,7 @@ DataOptions DataOptionsOf(const ModelMetadata& meta) {
     if (layout.contains("fill"))
       options.fill = ParseMissingFill(layout.at("fill").get<std::string>());
     if (layout.contains("keypos")) options.keyframe_position = layout.at("keypos").get<bool>();
+    if (layout.contains("known_mask")) options.known_mask = layout.at("known_mask").get<bool>();
   } catch (const nlohmann::json::exception& e) {
     throw Error(std::string("model feature layout is incomplete: ") + e.what());
   }

@@ -23,7 +23,9 @@ const char* const kKeyframeColour = "#d62728";
 
 enum class FrameKind { kKnown, kGenerated, kKeyframe };
 
-FrameKind KindOf(int frame, const std::vector<Gap>& gaps) {
+FrameKind KindOf(int frame, const std::vector<Gap>& gaps, const std::vector<int>& keys) {
+  for (int key : keys)
+    if (frame == key) return FrameKind::kKeyframe;
   for (const Gap& gap : gaps)
     if (frame == gap.a || frame == gap.b) return FrameKind::kKeyframe;
   for (const Gap& gap : gaps)
@@ -61,6 +63,8 @@ std::vector<int> PoseStripFrames(const PoseStripOptions& options) {
   for (const Gap& gap : options.gaps)
     for (int f : {gap.a, gap.b})
       if (f >= options.first && f <= options.last) frames.insert(f);
+  for (int f : options.keys)
+    if (f >= options.first && f <= options.last) frames.insert(f);
   return {frames.begin(), frames.end()};
 }
 
@@ -122,7 +126,7 @@ std::string PoseStripSvg(const std::vector<PoseStripRow>& rows, const PoseStripO
   double legend_x = 10;
   for (const auto& [colour, text] :
        std::vector<std::pair<const char*, const char*>>{{kKnownColour, "given frames"},
-                                                        {kKeyframeColour, "gap keyframes"},
+                                                        {kKeyframeColour, "keyframes"},
                                                         {kGeneratedColour, "generated frames"}}) {
     svg << "<line x1=\"" << SvgNumber(legend_x) << "\" y1=\"" << SvgNumber(legend_y - 4)
         << "\" x2=\"" << SvgNumber(legend_x + 18) << "\" y2=\"" << SvgNumber(legend_y - 4)
@@ -144,7 +148,7 @@ std::string PoseStripSvg(const std::vector<PoseStripRow>& rows, const PoseStripO
       const std::vector<Vec3>& pose = positions[r][i];
       const double x0 = kLabelWidth + figure_width * i + kFigureGap / 2 - u_min * scale;
       auto x_of = [&](const Vec3& p) { return x0 + (p - pose[0]).dot(across) * scale; };
-      const FrameKind kind = KindOf(frames[i], options.gaps);
+      const FrameKind kind = KindOf(frames[i], options.gaps, options.keys);
       const char* colour = kind == FrameKind::kGenerated  ? kGeneratedColour
                            : kind == FrameKind::kKeyframe ? kKeyframeColour
                                                           : kKnownColour;

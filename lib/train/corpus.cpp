@@ -296,7 +296,7 @@ WindowFeatures WindowFeaturesOf(const TrainingCorpus& corpus, const WindowRef& w
 
   WindowFeatures features;
   features.frames = WindowFeatureFramesFor(options.max_missing);
-  features.d_in = InputFeatureCount(joints, options);
+  features.d_in = InputValueCount(joints, options);
   features.d_out = OutputFeatureCount(joints, options);
   features.inputs.resize(static_cast<size_t>(features.frames) * features.d_in);
   features.outputs.resize(static_cast<size_t>(features.frames) * features.d_out);
@@ -342,7 +342,7 @@ Normalisation ComputeNormalisation(const TrainingCorpus& corpus,
   CheckDataOptions(options);
   if (windows.empty()) throw Error("no training windows to compute normalisation statistics");
   const int joints = corpus.skeleton.joint_count();
-  const int d_in = InputFeatureCount(joints, options);
+  const int d_in = InputValueCount(joints, options);
   const int d_out = OutputFeatureCount(joints, options);
   // Sums of (x - shift), shift = the first sample, so large offsets do not cost precision.
   struct Moments {
@@ -385,18 +385,23 @@ Normalisation ComputeNormalisation(const TrainingCorpus& corpus,
   Normalisation norm;
   inputs.Finish(samples, &norm.input_mean, &norm.input_std);
   outputs.Finish(samples, &norm.output_mean, &norm.output_std);
+  ExtendNormalisationForMask(joints, options, &norm);
   return norm;
 }
 
 // ---- Batches ----
 
 Batch MakeBatch(const TrainingCorpus& corpus, const std::vector<WindowRef>& windows, int missing,
-                const Normalisation& norm, const DataOptions& options) {
+                const Normalisation& norm, const DataOptions& options,
+                const std::vector<WindowControl>* controls) {
   CheckDataOptions(options);
   if (missing < 1 || missing > options.max_missing) {
     throw Error("missing length " + std::to_string(missing) + " is outside 1.." +
                 std::to_string(options.max_missing));
   }
+  if (controls && controls->size() != windows.size())
+    throw Error("MakeBatch: " + std::to_string(controls->size()) + " window controls for " +
+                std::to_string(windows.size()) + " windows");
   const int joints = corpus.skeleton.joint_count();
   Batch batch;
   batch.batch = static_cast<int>(windows.size());
@@ -404,6 +409,7 @@ Batch MakeBatch(const TrainingCorpus& corpus, const std::vector<WindowRef>& wind
   batch.frames = kContextFrames + missing + 1;
   batch.d_in = InputFeatureCount(joints, options);
   batch.d_out = OutputFeatureCount(joints, options);
+  const int values = InputValueCount(joints, options);
   if (static_cast<int>(norm.input_mean.size()) != batch.d_in ||
       static_cast<int>(norm.input_std.size()) != batch.d_in ||
       static_cast<int>(norm.output_mean.size()) != batch.d_out ||
@@ -419,12 +425,13 @@ Batch MakeBatch(const TrainingCorpus& corpus, const std::vector<WindowRef>& wind
       // The missing rows of the input become the interpolation between the start keyframe and
       // the target (both canonical); z-scored below like every other input row.
       const std::vector<double> filled = SlerpMissingInputs(
-          features.inputs.data() + static_cast<size_t>(kAnchorFrame) * batch.d_in,
-          features.inputs.data() + static_cast<size_t>(kContextFrames + missing) * batch.d_in,
+          features.inputs.data() + static_cast<size_t>(kAnchorFrame) * values,
+          features.inputs.data() + static_cast<size_t>(kContextFrames + missing) * values,
           JointParents(corpus.skeleton), missing, corpus.takes.at(windows[b].take).fps, options);
       std::copy(filled.begin(), filled.end(),
-                features.inputs.begin() + static_cast<size_t>(kContextFrames) * batch.d_in);
+                features.inputs.begin() + static_cast<size_t>(kContextFrames) * values);
     }
+    const WindowControl* control = controls ? &(*controls)[b] : nullptr;
     for (int t = 0; t < batch.frames; ++t) {
       const size_t row = static_cast<size_t>(b) * batch.frames + t;
       const double* out = features.outputs.data() + static_cast<size_t>(t) * batch.d_out;
@@ -433,15 +440,50 @@ Batch MakeBatch(const TrainingCorpus& corpus, const std::vector<WindowRef>& wind
         out_row[i] = static_cast<float>((out[i] - norm.output_mean[i]) / norm.output_std[i]);
       }
       const bool is_missing = t >= kContextFrames && t < kContextFrames + missing;
-      if (is_missing && options.fill == MissingFill::kZeros) continue;  // zero when normalised
-      const double* in = features.inputs.data() + static_cast<size_t>(t) * batch.d_in;
-      float* in_row = batch.inputs.data() + row * batch.d_in;
-      for (int i = 0; i < batch.d_in; ++i) {
-        in_row[i] = static_cast<float>((in[i] - norm.input_mean[i]) / norm.input_std[i]);
+      RowKnown known = RowKnown::kAll;  // context, target, and the --fill slerp rows
+      if (is_missing && options.fill == MissingFill::kZeros) {
+        known = RowKnown::kNone;  // zero when normalised
+        if (control) {
+          const int m = t - kContextFrames;
+          if (std::find(control->keys.begin(), control->keys.end(), m) != control->keys.end())
+            known = RowKnown::kKey;
+          else if (control->root)
+            known = RowKnown::kRootOnly;
+        }
       }
+      WriteInputRow(features.inputs.data() + static_cast<size_t>(t) * values, known, joints, norm,
+                    options, batch.inputs.data() + row * batch.d_in);
     }
   }
   return batch;
+}
+
+std::vector<WindowControl> DrawWindowControls(uint64_t seed, int64_t step, int count, int missing,
+                                              double extra_keys, double known_root) {
+  // Its own generator per step (not the gap-length one): a resumed run draws the same controls
+  // without any state in the resume file.
+  std::mt19937_64 rng(seed * 0xD1B54A32D192ED03ULL + static_cast<uint64_t>(step) * 0x9E3779B97F4A7C15ULL +
+                      0x5EED);
+  std::uniform_real_distribution<double> uniform(0.0, 1.0);
+  std::vector<WindowControl> controls(count);
+  for (WindowControl& control : controls) {
+    // Both draws always happen, so that one probability does not change the other's windows.
+    const double key_draw = uniform(rng);
+    const double root_draw = uniform(rng);
+    const int key_count = std::uniform_int_distribution<int>(1, 3)(rng);
+    std::vector<int> frames(missing);
+    for (int m = 0; m < missing; ++m) frames[m] = m;
+    for (int k = 0; k < std::min(key_count, missing); ++k) {
+      const int j = k + static_cast<int>(rng() % static_cast<uint64_t>(missing - k));
+      std::swap(frames[k], frames[j]);
+    }
+    if (key_draw < extra_keys) {
+      control.keys.assign(frames.begin(), frames.begin() + std::min(key_count, missing));
+      std::sort(control.keys.begin(), control.keys.end());
+    }
+    control.root = root_draw < known_root;
+  }
+  return controls;
 }
 
 int DrawMissingLength(std::mt19937_64& rng, int max_missing) {

@@ -125,10 +125,26 @@ struct Batch {
   std::vector<float> inputs;
   std::vector<float> outputs;  // (batch, frames, d_out) row-major, normalised, every frame
 };
+// What is given inside the gap of one training window (issue 18, --extra-keys/--known-root):
+// `keys` = missing-frame indices 0..missing-1 (window frame kContextFrames + m) whose pose is
+// an input (RowKnown::kKey), `root` = the trajectory of every other missing frame is an input
+// (RowKnown::kRootOnly). Needs options.known_mask.
+struct WindowControl {
+  std::vector<int> keys;
+  bool root = false;
+};
 // Frames 0 .. 10 + missing of each window; missing in kMinMissing..options.max_missing (any
-// value 1..options.max_missing is accepted for validation).
+// value 1..options.max_missing is accepted for validation). `controls` (one per window, or
+// null: nothing given inside the gaps) say what else the input holds.
 Batch MakeBatch(const TrainingCorpus& corpus, const std::vector<WindowRef>& windows, int missing,
-                const Normalisation& norm, const DataOptions& options);
+                const Normalisation& norm, const DataOptions& options,
+                const std::vector<WindowControl>* controls = nullptr);
+// The controls of the `count` windows of training step `step`: with probability `extra_keys`
+// 1-3 distinct keys (uniform count, uniform frames among the `missing`), with probability
+// `known_root` the root path; independent draws. A function of (seed, step) only, so resumed
+// runs draw the same.
+std::vector<WindowControl> DrawWindowControls(uint64_t seed, int64_t step, int count, int missing,
+                                              double extra_keys, double known_root);
 // Uniform in kMinMissing..max_missing from the caller's generator.
 int DrawMissingLength(std::mt19937_64& rng, int max_missing = kMaxMissing);
 

@@ -167,6 +167,19 @@ TrainResult TrainRank(const TrainOptions& o, const ProcessGroup& group, bool* se
     if (value < 1)
       throw Error(std::string(name) + " must be at least 1, not " + std::to_string(value));
   if (o.validation_windows < 0) throw Error("--validation-windows must not be negative");
+  for (auto [name, value] : {std::pair<const char*, double>{"--extra-keys", o.extra_keys},
+                             {"--known-root", o.known_root}})
+    if (!(value >= 0.0 && value <= 1.0))
+      throw Error(std::string(name) + " is a probability: 0..1, not " + std::to_string(value));
+  const bool control = o.extra_keys > 0 || o.known_root > 0;
+  if (control && o.data_options.fill != MissingFill::kZeros)
+    throw Error("--extra-keys / --known-root need --fill zeros");
+  if (!o.init_from.empty() && o.resume)
+    throw Error("--init-from starts a new run: it cannot go with --resume (the checkpoint has "
+                "the weights)");
+  // Read before anything is written, so that a bad file is one error line and no output.
+  std::optional<ModelFile> init;
+  if (!o.init_from.empty()) init = LoadModelFile(o.init_from);
   // One run per output at a time (issue 15, D6): held until Train returns, by rank 0, the one
   // process of a job that writes the output (the other ranks would find it taken).
   std::optional<OutputLock> lock;
@@ -213,10 +226,38 @@ TrainResult TrainRank(const TrainOptions& o, const ProcessGroup& group, bool* se
     for (size_t i = 0; i < keep; ++i) validation_windows.push_back(all[i * all.size() / keep]);
   }
   const int joints = corpus.skeleton.joint_count();
+  DataOptions data_options = o.data_options;
+  if (control) data_options.known_mask = true;
   ModelConfig config = o.sizes;
-  config.d_in = InputFeatureCount(joints, o.data_options);
-  config.d_out = OutputFeatureCount(joints, o.data_options);
-  config.keypos = o.data_options.keyframe_position;
+  if (init) {
+    // The sizes are the file's; its feature switches must be this run's (except the mask,
+    // which a fine-tune may add).
+    const ModelConfig file_config = ConfigOf(init->meta);
+    config.preset = file_config.preset;
+    config.d_model = file_config.d_model;
+    config.layers = file_config.layers;
+    config.heads = file_config.heads;
+    config.d_ff = file_config.d_ff;
+    DataOptions file_options = DataOptionsOf(init->meta);
+    if (file_options.known_mask) data_options.known_mask = true;
+    auto strip = [](nlohmann::json layout) {
+      for (const char* key : {"known_mask", "known_mask_columns", "d_in"}) layout.erase(key);
+      return layout;
+    };
+    const nlohmann::json mine = strip(FeatureLayoutJson(corpus.skeleton, corpus.rig, data_options));
+    const nlohmann::json theirs = strip(init->meta.feature_layout);
+    for (auto it = mine.begin(); it != mine.end(); ++it)
+      if (!theirs.contains(it.key()) || theirs.at(it.key()) != it.value())
+        throw Error("--init-from " + o.init_from + ": the model's feature layout has " +
+                    it.key() + " = " +
+                    (theirs.contains(it.key()) ? theirs.at(it.key()).dump() : "(none)") +
+                    ", this run " + it.value().dump() +
+                    " (pass the switches it was trained with)");
+    CheckCompatible(init->meta, SkeletonJson(corpus.skeleton), init->meta.feature_layout);
+  }
+  config.d_in = InputFeatureCount(joints, data_options);
+  config.d_out = OutputFeatureCount(joints, data_options);
+  config.keypos = data_options.keyframe_position;
   config.Validate();
 
   cl::Runtime rt(cl::SelectDeviceForRank(o.device, group.local_rank()));
@@ -243,11 +284,19 @@ TrainResult TrainRank(const TrainOptions& o, const ProcessGroup& group, bool* se
                                      {"files", files.size()},
                                      {"train_windows", train_windows.size()},
                                      {"validation_windows", validation_windows.size()}};
+  if (control) {
+    training_options["extra_keys"] = o.extra_keys;
+    training_options["known_root"] = o.known_root;
+  }
+  if (init) {
+    training_options["init_from"] = o.init_from;
+    training_options["init_from_step"] = init->meta.training_step;
+  }
   nlohmann::json validation_names = nlohmann::json::array();
   for (int t : split.validation) validation_names.push_back(corpus.takes[t].name);
   training_options["validation_takes"] = validation_names;
   const nlohmann::json skeleton_json = SkeletonJson(corpus.skeleton);
-  const nlohmann::json layout_json = FeatureLayoutJson(corpus.skeleton, corpus.rig, o.data_options);
+  const nlohmann::json layout_json = FeatureLayoutJson(corpus.skeleton, corpus.rig, data_options);
 
   if (o.resume) {
     ResumeFile resume = LoadResumeFile(resume_path);
@@ -261,8 +310,9 @@ TrainResult TrainRank(const TrainOptions& o, const ProcessGroup& group, bool* se
     for (auto& [name, t] : resume.tensors)
       if (name.rfind("weights.", 0) == 0) weights[name.substr(8)] = t;
     model.ImportWeights(weights);
+    // A fine-tune (--init-from) counts AdamW's steps from 0 while `step` goes on from the file.
     optimiser.LoadState(resume.tensors.at("adam.m").data, resume.tensors.at("adam.v").data,
-                        resume.step);
+                        s.value("adam_step", resume.step));
     // A checkpoint from before --max-missing existed was trained with the design's 30.
     const int resumed_max_missing = s.value("max_missing", kMaxMissing);
     if (resumed_max_missing == o.data_options.max_missing) {
@@ -293,8 +343,35 @@ TrainResult TrainRank(const TrainOptions& o, const ProcessGroup& group, bool* se
       throw Error(resume_path +
                   " exists: pass --resume to continue that run, or remove it to "
                   "start over");
-    if (lead) {  // the others get these statistics from rank 0 below
-      norm = ComputeNormalisation(corpus, train_windows, o.data_options);
+    if (init) {
+      // The file's weights; the input columns it lacks get zero weights.
+      std::map<std::string, HostTensor> weights;
+      for (const auto& [name, t] : init->tensors)
+        if (name.rfind("norm.", 0) != 0) weights[name] = t;
+      HostTensor& inp = weights.at("inp.weight");
+      const int64_t old_in = inp.shape.at(1);
+      if (old_in > config.d_in)
+        throw Error("--init-from " + o.init_from + ": its input has " + std::to_string(old_in) +
+                    " columns, more than this run's " + std::to_string(config.d_in));
+      if (old_in < config.d_in) {
+        std::vector<float> padded(static_cast<size_t>(config.d_model) * config.d_in, 0.0f);
+        for (int r = 0; r < config.d_model; ++r)
+          std::copy(inp.data.begin() + r * old_in, inp.data.begin() + (r + 1) * old_in,
+                    padded.begin() + static_cast<size_t>(r) * config.d_in);
+        inp = HostTensor({config.d_model, config.d_in}, std::move(padded));
+      }
+      model.ImportWeights(weights);
+      norm = NormalisationOf(*init);
+      ExtendNormalisationForMask(joints, data_options, &norm);
+      if (static_cast<int>(norm.input_mean.size()) != config.d_in)
+        throw Error("--init-from " + o.init_from + ": its input statistics have " +
+                    std::to_string(norm.input_mean.size()) + " values, this run needs " +
+                    std::to_string(config.d_in));
+      step = init->meta.training_step;
+      say("starting from " + o.init_from + " (step " + std::to_string(step) + ", " +
+          std::to_string(config.d_in - old_in) + " new input columns at zero)");
+    } else if (lead) {  // the others get these statistics from rank 0 below
+      norm = ComputeNormalisation(corpus, train_windows, data_options);
       // The model and resume files hold float32 statistics: train with exactly those, so that a
       // resumed run (and inference) normalises with the same numbers as this one.
       for (std::vector<double>* v :
@@ -304,7 +381,7 @@ TrainResult TrainRank(const TrainOptions& o, const ProcessGroup& group, bool* se
   }
   group.Agree("");  // every rank is set up: the errors of bad input are behind
   *set_up = true;
-  if (!o.resume) BroadcastNormalisation(group, &norm);
+  if (!o.resume && !init) BroadcastNormalisation(group, &norm);
   const int global_batch = o.batch * group.size();  // windows per optimiser step, all ranks
   training_options["batch"] = global_batch;
   if (group.distributed()) training_options["ranks"] = group.size();
@@ -334,6 +411,7 @@ TrainResult TrainRank(const TrainOptions& o, const ProcessGroup& group, bool* se
                     {"sampler_index", position.index},
                     {"max_missing", o.data_options.max_missing},
                     {"seed", o.seed},
+                    {"adam_step", optimiser.step()},
                     {"validation_loss", validation_loss},
                     {"validation_position_error", validation_position},
                     {"elapsed_seconds", elapsed_before + SecondsSince(start)}};
@@ -414,7 +492,7 @@ TrainResult TrainRank(const TrainOptions& o, const ProcessGroup& group, bool* se
     for (size_t begin = 0; begin + o.batch <= validation_windows.size(); begin += o.batch) {
       std::vector<WindowRef> part(validation_windows.begin() + begin,
                                   validation_windows.begin() + begin + o.batch);
-      validation_batches.push_back(MakeBatch(corpus, part, missing, norm, o.data_options));
+      validation_batches.push_back(MakeBatch(corpus, part, missing, norm, data_options));
     }
   }
   if (!validation_windows.empty() && validation_batches.empty())
@@ -495,8 +573,15 @@ TrainResult TrainRank(const TrainOptions& o, const ProcessGroup& group, bool* se
     // and trains on its slice of it.
     const std::vector<WindowRef> windows = sampler.Next(global_batch);
     const auto first = windows.begin() + int64_t{group.rank()} * o.batch;
+    std::vector<WindowControl> controls;
+    if (control) {
+      const std::vector<WindowControl> all = DrawWindowControls(
+          o.seed, step, global_batch, missing, o.extra_keys, o.known_root);
+      controls.assign(all.begin() + int64_t{group.rank()} * o.batch,
+                      all.begin() + int64_t{group.rank()} * o.batch + o.batch);
+    }
     const Batch batch = MakeBatch(corpus, std::vector<WindowRef>(first, first + o.batch), missing,
-                                  norm, o.data_options);
+                                  norm, data_options, control ? &controls : nullptr);
     Upload(rt, TensorOver(inputs_buffer.buffer, 0, {int64_t{o.batch} * batch.frames, config.d_in}),
            batch.inputs);
     Upload(rt,

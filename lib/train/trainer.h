@@ -41,6 +41,15 @@ struct TrainOptions {
   int validation_windows = 128;  // at most this many held-out windows are scored
   bool resume = false;
   bool quiet = false;  // no progress line (tests)
+  // Animator control (issue 18, docs/training.md "Fine-tuning for keys and a root path"): the
+  // probability per window of 1-3 known frames inside the gap, and of a known root path. Either
+  // above 0 turns data_options.known_mask on.
+  double extra_keys = 0;
+  double known_root = 0;
+  // --init-from MODEL: start from that model file's weights, normalisation, sizes and step
+  // (the learning-rate schedule goes on from it; fresh AdamW moments). Input columns the file
+  // lacks (the known-mask ones) start with zero weights, so step 0 computes the file's function.
+  std::string init_from;
 };
 
 struct TrainResult {

@@ -12,6 +12,7 @@
 #include "dataio/features.h"
 #include "dataio/ik.h"
 #include "dataio/skeleton.h"
+#include "lib/windows/contacts.h"
 
 namespace silk {
 
@@ -57,10 +58,46 @@ struct GapWindow {
   PoseMatrix velocities;
   Eigen::RowVectorXd before_context;
   Eigen::RowVectorXd after_target;
+  // Animator control (issue 18, docs/fill.md "Keys inside a gap, a given root path"): frames
+  // a < K < b whose rows (K - a + 9) of `poses` hold the input's pose (their velocity rows
+  // stay zero: the neighbours are generated), sorted; and whether the trajectory columns
+  // (0..3) of every other missing row hold a given root path (the rest of those rows zero).
+  std::vector<int> keys;
+  bool root_given = false;
 
   int anchor_row() const { return kFillContextFrames - 1; }  // the start keyframe a
   int target_row() const { return static_cast<int>(poses.rows()) - 1; }
+  int row_of_frame(int frame) const { return frame - gap.a + anchor_row(); }
+  bool is_key_row(int row) const;
 };
+
+// What `silk fill` keeps of the input inside the gaps besides the context and keyframes.
+struct FillControl {
+  std::vector<int> keys;  // frames kept exactly; each strictly inside one gap (ValidateKeys)
+  bool root = false;      // --root: the trajectory (x, z, facing) inside the gaps is given
+  // With `root`: the trajectory (4 columns, PosesOf layout, the clip's world frame) of every
+  // frame of the clip (rows = the clip's frames) when it comes from elsewhere (--root FILE,
+  // AlignedRootPath); empty = the clip's own trajectory (--root keep).
+  PoseMatrix root_path;
+  // --foot-lock auto: the foot joints to pin while planted (empty = off); see LockFeet. With
+  // `parents` (JointParents of the skeleton) the joints below a foot move with it.
+  std::vector<int> feet;
+  std::vector<int> parents;
+  ContactThresholds contacts;
+};
+
+// Keys against validated gaps: sorted; throws a one-line silk::Error for a key that is not
+// strictly inside a gap (on a gap's keyframe a or b, or outside every gap) or given twice.
+std::vector<int> ValidateKeys(std::vector<int> keys, const std::vector<Gap>& gaps);
+// "K[,K2...]" -> frames; throws silk::Error for anything but non-negative decimal integers.
+std::vector<int> ParseKeyList(const std::string& text);
+
+// --root FILE: `other`'s trajectory (PosesOf rows of a clip of the same skeleton and rig),
+// moved and turned rigidly per gap so that its frame a coincides with the clip's frame a
+// (position and facing); rows = the clip's frames, 4 columns, filled inside the gaps (elsewhere
+// the clip's own). Throws silk::Error if `other` has no frame b for some gap.
+PoseMatrix AlignedRootPath(const PoseMatrix& clip_poses, const PoseMatrix& other_poses,
+                           const std::vector<Gap>& gaps);
 
 // The model seam. A filler receives ALL gaps of a clip at once (so that it can batch them) and
 // must set generated->at(i) to the gap's missing() rows of poses (PoseSize(J) columns each),
@@ -70,11 +107,15 @@ using PoseFiller =
     std::function<void(const std::vector<GapWindow>& windows, std::vector<PoseMatrix>* generated)>;
 
 // The windows of validated gaps of a clip whose poses are `poses` (frame_count rows).
+// With `control`, the keys inside each gap and the root path fill their rows (GapWindow::keys,
+// root_given).
 std::vector<GapWindow> GapWindowsOf(const PoseMatrix& poses, double fps,
-                                    const std::vector<Gap>& gaps);
+                                    const std::vector<Gap>& gaps,
+                                    const FillControl& control = {});
 // The same for a BVH motion: poses (PosesOf layout, `rig`) of only the frames the windows use.
 std::vector<GapWindow> GapWindowsOf(const Motion& motion, const FeatureRig& rig,
-                                    const std::vector<Gap>& gaps);
+                                    const std::vector<Gap>& gaps,
+                                    const FillControl& control = {});
 
 // A window's poses made translation- and yaw-invariant as the model expects (design section 1):
 // the trajectory moved so that the start keyframe a sits at the origin facing +X; missing rows
@@ -88,8 +129,14 @@ void WorldOfCanonical(const GapWindow& window, PoseMatrix* poses);
 // LERPed, trajectory yaw along the shorter arc, root-space joint orientations SLERPed (6D ->
 // Gram-Schmidt -> quaternion -> Slerp -> 6D).
 PoseMatrix InterpolatePoses(const double* pose_a, const double* pose_b, int joints, int missing);
-// The interpolation baseline as a PoseFiller: InterpolatePoses of each window's rows a and b.
+// The interpolation baseline as a PoseFiller: InterpolatePoses of each window's rows a and b
+// (piecewise through the window's keys when it has some).
 PoseFiller InterpolationFiller();
+
+// What a filler's output becomes with `window`'s control: the key rows replaced by the
+// window's (input) poses, and with root_given the trajectory columns of the other rows by the
+// window's root path. `generated` = the window's missing rows, world frame.
+void ApplyKnownRows(const GapWindow& window, PoseMatrix* generated);
 
 // BVH interpolation baseline, in place: for each gap, frame a + k (k = 1..missing) gets per
 // joint the Slerp of the local rotations of frames a and b with weight k / (b - a) and the
@@ -98,13 +145,30 @@ PoseFiller InterpolationFiller();
 void InterpolateMotionGaps(Motion* motion, const std::vector<Gap>& gaps);
 
 // Fills the gaps of a feature clip's poses in place with `filler` (one call for all gaps).
+// Foot lock on one window's generated rows (world frame, after ApplyKnownRows): contacts of
+// each foot joint are detected (DetectContacts) over the window's frames, the context, keys and
+// keyframe from the input, the generated frames from `generated`. Every run of contact frames
+// that holds generated frames is pinned: each of its generated frames gets the foot position of
+// the nearest known frame of the run (a, a key, b) when the run holds one, else the run's mean
+// position; the `blend` generated frames on either side of a run move by the run's end offset
+// scaled down linearly (1 - d / (blend + 1) at d frames away), so the foot eases in and out.
+// Joints below a foot (with `parents`) move with it; known frames never change. For BVH output
+// the leg IK of the reconstruction then bends the legs to reach the pinned feet.
+void LockFeet(const GapWindow& window, const std::vector<int>& feet,
+              const std::vector<int>& parents, const ContactThresholds& thresholds,
+              PoseMatrix* generated, int blend = 4);
+
+// With `control`: keys stay bit for bit, the root path is the given one, and the feet are
+// locked (LockFeet) when control.feet is not empty.
 void FillPoses(PoseMatrix* poses, double fps, const std::vector<Gap>& gaps,
-               const PoseFiller& filler);
+               const PoseFiller& filler, const FillControl& control = {});
 
 // Fills the gaps of a BVH motion in place with `filler` (one call for all gaps): the generated
 // poses go back to channels through analytic IK on `ik_chains` (MotionOfPoses), Euler angles
 // continuous from frame a, and replace frames a+1..b-1 only.
+// With `control` as FillPoses; key frames keep their channel values exactly.
 void FillMotion(Motion* motion, const FeatureRig& rig, const std::vector<Gap>& gaps,
-                const PoseFiller& filler, const std::vector<IkChain>& ik_chains);
+                const PoseFiller& filler, const std::vector<IkChain>& ik_chains,
+                const FillControl& control = {});
 
 }  // namespace silk

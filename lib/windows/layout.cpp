@@ -20,6 +20,10 @@ void CheckDataOptions(const DataOptions& options) {
     throw Error("--max-missing must be in " + std::to_string(kMinMissing) + ".." +
                 std::to_string(kMaxMissingLimit) + ", not " + std::to_string(options.max_missing));
   }
+  if (options.known_mask && options.fill != MissingFill::kZeros) {
+    throw Error("known-mask inputs (keys, a given root path) need --fill zeros, not --fill " +
+                ToString(options.fill));
+  }
 }
 
 PoseSpace ParsePoseSpace(const std::string& text) {
@@ -57,8 +61,53 @@ std::string ToString(VelocityMode value) {
 
 std::string ToString(MissingFill value) { return value == MissingFill::kZeros ? "zeros" : "slerp"; }
 
-int InputFeatureCount(int joints, const DataOptions& options) {
+int InputValueCount(int joints, const DataOptions& options) {
   return options.velocity == VelocityMode::kNone ? PoseSize(joints) : InputSize(joints);
+}
+
+int InputFeatureCount(int joints, const DataOptions& options) {
+  return InputValueCount(joints, options) + (options.known_mask ? kKnownMaskColumns : 0);
+}
+
+void ExtendNormalisationForMask(int joints, const DataOptions& options, Normalisation* norm) {
+  if (!options.known_mask) return;
+  const size_t values = InputValueCount(joints, options);
+  if (norm->input_mean.size() != values || norm->input_std.size() != values) return;
+  norm->input_mean.resize(values + kKnownMaskColumns, 0.0);
+  norm->input_std.resize(values + kKnownMaskColumns, 1.0);
+}
+
+void WriteInputRow(const double* raw, RowKnown known, int joints, const Normalisation& norm,
+                   const DataOptions& options, float* row) {
+  const int values = InputValueCount(joints, options);
+  const int pose_size = PoseSize(joints);
+  if (!options.known_mask && known != RowKnown::kAll && known != RowKnown::kNone)
+    throw Error("this model has no known-mask inputs: it cannot take keys inside a gap or a "
+                "given root path (fine-tune it with silk train --init-from ... --extra-keys P "
+                "--known-root P)");
+  int given = 0;  // values [0, given) are z-scored, the rest stay 0
+  switch (known) {
+    case RowKnown::kAll:
+      given = values;
+      break;
+    case RowKnown::kKey:
+      given = pose_size;
+      break;
+    case RowKnown::kRootOnly:
+      given = 4;
+      break;
+    case RowKnown::kNone:
+      given = 0;
+      break;
+  }
+  for (int c = 0; c < values; ++c)
+    row[c] = c < given ? static_cast<float>((raw[c] - norm.input_mean[c]) / norm.input_std[c])
+                       : 0.0f;
+  if (!options.known_mask) return;
+  float* mask = row + values;
+  mask[kMaskRoot] = known != RowKnown::kNone ? 1.0f : 0.0f;
+  mask[kMaskPose] = known == RowKnown::kAll || known == RowKnown::kKey ? 1.0f : 0.0f;
+  mask[kMaskVelocity] = known == RowKnown::kAll ? 1.0f : 0.0f;
 }
 
 int OutputFeatureCount(int joints, const DataOptions& options) {
@@ -74,7 +123,7 @@ nlohmann::json SkeletonJson(const Skeleton& skeleton) {
 nlohmann::json FeatureLayoutJson(const Skeleton& skeleton, const FeatureRig& rig,
                                  const DataOptions& options) {
   const int joints = skeleton.joint_count();
-  return {{"pelvis", rig.pelvis},
+  nlohmann::json layout = {{"pelvis", rig.pelvis},
           {"pelvis_name", rig.pelvis >= 0 && rig.pelvis < joints ? skeleton.joints[rig.pelvis].name
                                                                  : std::string()},
           {"forward_axis", FormatForwardAxis(rig.forward)},
@@ -84,6 +133,12 @@ nlohmann::json FeatureLayoutJson(const Skeleton& skeleton, const FeatureRig& rig
           {"keypos", options.keyframe_position},
           {"d_in", InputFeatureCount(joints, options)},
           {"d_out", OutputFeatureCount(joints, options)}};
+  // Only when on, so that the layout of a model without it stays what older files hold.
+  if (options.known_mask) {
+    layout["known_mask"] = true;
+    layout["known_mask_columns"] = {"root", "pose", "velocity"};
+  }
+  return layout;
 }
 
 std::vector<int> JointParents(const Skeleton& skeleton) {
@@ -135,7 +190,7 @@ std::vector<double> SlerpMissingInputs(const double* start_pose, const double* t
                                        const DataOptions& options) {
   const int joints = static_cast<int>(parents.size());
   const int pose_size = PoseSize(joints);
-  const int d_in = InputFeatureCount(joints, options);
+  const int d_in = InputValueCount(joints, options);
   const PoseMatrix poses = InterpolatePoses(start_pose, target_pose, joints, missing);
   std::vector<double> rows(static_cast<size_t>(missing) * d_in, 0.0);
   for (int m = 0; m < missing; ++m) {

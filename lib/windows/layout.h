@@ -44,7 +44,24 @@ struct DataOptions {
   // 10 + max_missing + 2 frames. Not part of the feature layout: a model trained with any value
   // fills gaps of any length.
   int max_missing = kMaxMissing;
+  // Known-mask inputs (issue 18, docs/training-data.md "Known rows"): kKnownMaskColumns more
+  // input columns per frame that flag which channel groups of the row are given (root
+  // trajectory, the rest of the pose, the velocity), so that keys inside a gap and a given root
+  // path can be fed to the model. Recorded in the feature layout as "known_mask": true (absent
+  // in older files: no mask). Needs --fill zeros.
+  bool known_mask = false;
 };
+
+// The known-mask columns, appended after the pose and velocity values of an input row; raw 0/1
+// values (their normalisation statistics are mean 0, std 1, so they reach the model as is).
+inline constexpr int kKnownMaskColumns = 3;
+inline constexpr int kMaskRoot = 0;      // trajectory (x, z, cos, sin) of the pose given
+inline constexpr int kMaskPose = 1;      // the other pose values given
+inline constexpr int kMaskVelocity = 2;  // the velocity values given
+// What an input row holds: context and target rows everything; a key inside the gap its pose
+// (its velocity is not known: the neighbouring frames are generated); a frame of a gap with a
+// given root path its trajectory only; a missing frame nothing (all zero).
+enum class RowKnown { kAll, kKey, kRootOnly, kNone };
 
 // Throws silk::Error for a window offset < 1 or a max_missing outside
 // kMinMissing..kMaxMissingLimit (every switch is implemented).
@@ -59,6 +76,10 @@ std::string ToString(MissingFill value);
 
 // Model sizes for these options: d_in = 18J + 8 (9J + 4 without velocities), d_out = 9J + 4
 // (18J + 8 with --velocity full: [pose, velocity], the pose first).
+// InputValueCount: the pose and velocity values of an input row (what WindowFeatures and
+// SlerpMissingInputs hold); InputFeatureCount = the model's d_in, those plus the known-mask
+// columns when options.known_mask.
+int InputValueCount(int joints, const DataOptions& options);
 int InputFeatureCount(int joints, const DataOptions& options);
 int OutputFeatureCount(int joints, const DataOptions& options);
 
@@ -90,6 +111,19 @@ struct Normalisation {
 };
 // A feature std under this is stored as 1.
 inline constexpr double kMinStd = 1e-4;
+
+// Statistics of the input values extended by the known-mask columns (mean 0, std 1) when
+// options.known_mask and they are not there yet (input_mean has InputValueCount entries).
+void ExtendNormalisationForMask(int joints, const DataOptions& options, Normalisation* norm);
+
+// One model input row (InputFeatureCount values, normalised) from `raw` (InputValueCount
+// unnormalised values; unused for RowKnown::kNone) for a row that holds `known`:
+//   kAll: every value z-scored; kKey: the pose z-scored, the velocity 0; kRootOnly: the 4
+//   trajectory values z-scored, the rest 0; kNone: all 0 (0 = the mean in normalised space, as
+//   the design's zero-filled missing frames). With options.known_mask the mask columns get
+//   1/0 for root, pose and velocity. Without it only kAll and kNone are allowed (throws).
+void WriteInputRow(const double* raw, RowKnown known, int joints, const Normalisation& norm,
+                   const DataOptions& options, float* row);
 
 // --fill slerp: the unnormalised input rows (missing x InputFeatureCount) of the missing frames
 // between a start keyframe and a target pose (both in the same frame, e.g. canonical): poses

@@ -1,0 +1,185 @@
+// Animator control (issue 18) on real LaFAN1 data: foot contacts of a walk, foot lock lowering
+// the foot skate of a fill, and a fine-tune (--init-from) that starts from exactly the shipped
+// model's function and then trains with keys and root paths.
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "dataio/bvh.h"
+#include "dataio/features.h"
+#include "lib/fill/inbetweener.h"
+#include "lib/model/model_file.h"
+#include "lib/train/trainer.h"
+#include "lib/util/error.h"
+#include "lib/windows/contacts.h"
+#include "lib/windows/gaps.h"
+
+namespace silk {
+namespace {
+
+namespace fs = std::filesystem;
+
+const std::string kLafan = std::string(SILK_SHARED_DATA) + "/lafan1/";
+const std::string kShipped = std::string(SILK_SOURCE_DIR) + "/models/silk-small-lafan1.safetensors";
+const std::string kExample = std::string(SILK_SOURCE_DIR) + "/tests/data/example.bvh";
+const std::string kTmp = std::string(SILK_TEST_TMP) + "/data_control/";
+
+std::vector<Vec3> FootTrack(const PoseMatrix& poses, int joints, int foot, int first, int count) {
+  std::vector<Vec3> track;
+  for (int f = first; f < first + count; ++f)
+    track.push_back(WorldJointPosition(poses.row(f).data(), joints, foot));
+  return track;
+}
+
+TEST(ControlContacts, WalkHasAlternatingPlantedFeet) {
+  const Motion motion = ReadBvhFile(kLafan + "walk4_subject1.bvh");
+  const std::vector<int> feet = FindFootJoints(motion.skeleton);
+  ASSERT_EQ(feet.size(), 2u);
+  EXPECT_EQ(motion.skeleton.joints[feet[0]].name, "LeftFoot");
+  EXPECT_EQ(motion.skeleton.joints[feet[1]].name, "RightFoot");
+  const PoseMatrix poses = PosesOf(motion, DetectFeatureRig(motion));
+  const int joints = motion.skeleton.joint_count();
+  const int frames = 1500;
+  for (int foot : feet) {
+    const std::vector<Vec3> track = FootTrack(poses, joints, foot, 0, frames);
+    const std::vector<char> contact = DetectContacts(track, ContactThresholds());
+    const int planted = static_cast<int>(std::count(contact.begin(), contact.end(), 1));
+    int runs = 0;
+    for (int t = 1; t < frames; ++t) runs += contact[t] && !contact[t - 1];
+    // A walk: each foot on the ground a good part of the time, in many separate steps.
+    EXPECT_GT(planted, frames / 5) << motion.skeleton.joints[foot].name;
+    EXPECT_LT(planted, frames * 9 / 10) << motion.skeleton.joints[foot].name;
+    EXPECT_GT(runs, 15) << motion.skeleton.joints[foot].name;
+    for (int t = 0; t < frames; ++t)
+      if (contact[t]) EXPECT_LT(track[t].y(), ContactThresholds().height);
+  }
+}
+
+// Mean horizontal speed of the feet of `filled` over the gap frames where `truth` has the foot
+// in contact (the eval's foot-skate metric on poses).
+double FootSkate(const PoseMatrix& truth, const PoseMatrix& filled, int joints,
+                 const std::vector<int>& feet, const std::vector<Gap>& gaps, int* count) {
+  double sum = 0;
+  *count = 0;
+  for (const Gap& gap : gaps)
+    for (int foot : feet) {
+      const std::vector<char> contact =
+          DetectContacts(FootTrack(truth, joints, foot, gap.a, gap.b - gap.a), ContactThresholds());
+      for (int f = gap.a + 1; f < gap.b; ++f) {
+        if (!contact[f - gap.a]) continue;
+        const Vec3 p = WorldJointPosition(filled.row(f - 1).data(), joints, foot);
+        const Vec3 q = WorldJointPosition(filled.row(f).data(), joints, foot);
+        sum += std::hypot(q.x() - p.x(), q.z() - p.z());
+        ++*count;
+      }
+    }
+  return *count ? sum / *count : 0;
+}
+
+TEST(ControlFootLock, LowersTheSkateOfAnInterpolatedWalk) {
+  const Motion motion = ReadBvhFile(kLafan + "walk4_subject1.bvh");
+  const int joints = motion.skeleton.joint_count();
+  const PoseMatrix truth = PosesOf(motion, DetectFeatureRig(motion));
+  std::vector<Gap> gaps;
+  for (int a = 20; a + 31 < 1500; a += 60) gaps.push_back({a, a + 31});
+  FillControl lock;
+  lock.feet = FindFootJoints(motion.skeleton);
+  lock.parents = JointParents(motion.skeleton);
+  PoseMatrix plain = truth, locked = truth;
+  FillPoses(&plain, motion.fps(), gaps, InterpolationFiller());
+  FillPoses(&locked, motion.fps(), gaps, InterpolationFiller(), lock);
+  int plain_count = 0, locked_count = 0, truth_count = 0;
+  const double truth_skate = FootSkate(truth, truth, joints, lock.feet, gaps, &truth_count);
+  const double plain_skate = FootSkate(truth, plain, joints, lock.feet, gaps, &plain_count);
+  const double locked_skate = FootSkate(truth, locked, joints, lock.feet, gaps, &locked_count);
+  std::printf("foot skate over %d contact frames (cm/frame): truth %.3f, interpolation %.3f, "
+              "interpolation + foot lock %.3f\n",
+              plain_count, truth_skate, plain_skate, locked_skate);
+  ASSERT_GT(plain_count, 200);
+  EXPECT_LT(truth_skate, ContactThresholds().speed);
+  // A 30-frame interpolated walk glides; the lock plants the feet.
+  EXPECT_GT(plain_skate, 1.5 * truth_skate);
+  EXPECT_LT(locked_skate, 0.6 * plain_skate);
+  // Outside the gaps nothing changed.
+  for (int f = 0; f < 20; ++f) EXPECT_EQ(locked.row(f), truth.row(f));
+}
+
+TEST(ControlFineTune, StartsFromTheShippedFunctionThenTrainsWithKeys) {
+  fs::create_directories(kTmp);
+  const ModelFile shipped = LoadModelFile(kShipped);
+  TrainOptions o;
+  o.data = {kLafan + "walk4_subject1.bvh", kLafan + "push1_subject2.bvh"};
+  o.validation_takes = std::vector<std::string>{};
+  o.init_from = kShipped;
+  o.extra_keys = 0.5;
+  o.known_root = 0.3;
+  o.batch = 4;
+  o.steps = shipped.meta.training_step;  // no step: the checkpoint is the starting point
+  o.quiet = true;
+  o.out = kTmp + "start.safetensors";
+  for (const char* suffix : {"", ".resume", ".log.csv"}) fs::remove_all(o.out + suffix);
+  Train(o);
+  const ModelFile start = LoadModelFile(o.out);
+  EXPECT_EQ(start.meta.training_step, shipped.meta.training_step);
+  EXPECT_EQ(start.meta.d_in, shipped.meta.d_in + kKnownMaskColumns);
+  EXPECT_EQ(start.meta.feature_layout.at("known_mask"), true);
+  // The new columns of the input projection are zero, the old ones the shipped weights.
+  const HostTensor& w_new = start.tensors.at("inp.weight");
+  const HostTensor& w_old = shipped.tensors.at("inp.weight");
+  const int64_t d_new = start.meta.d_in, d_old = shipped.meta.d_in;
+  for (int64_t r = 0; r < shipped.meta.d_model; ++r)
+    for (int64_t c = 0; c < d_new; ++c)
+      ASSERT_EQ(w_new.data[r * d_new + c], c < d_old ? w_old.data[r * d_old + c] : 0.0f);
+
+  // Unconditioned, both models fill the same.
+  const Motion motion = ReadBvhFile(kExample);
+  Inbetweener old_model(kShipped), new_model(o.out);
+  const std::vector<GapWindow> windows =
+      GapWindowsOf(motion, old_model.rig(), {Gap{100, 130}, Gap{200, 215}});
+  std::vector<PoseMatrix> a, b;
+  old_model.Predict(windows, &a);
+  new_model.Predict(windows, &b);
+  double worst = 0;
+  for (size_t i = 0; i < a.size(); ++i) worst = std::max(worst, (a[i] - b[i]).cwiseAbs().maxCoeff());
+  std::printf("largest difference, shipped vs. fine-tune start: %.3g\n", worst);
+  EXPECT_LT(worst, 1e-4);  // float32 sums of other lengths (d_in 404 vs 407) round differently
+
+  // Two steps with keys and root paths; the model then takes them.
+  o.steps = shipped.meta.training_step + 2;
+  o.out = kTmp + "tuned.safetensors";
+  for (const char* suffix : {"", ".resume", ".log.csv"}) fs::remove_all(o.out + suffix);
+  const TrainResult result = Train(o);
+  EXPECT_EQ(result.step, shipped.meta.training_step + 2);
+  EXPECT_TRUE(std::isfinite(result.last_loss));
+  const ModelFile tuned = LoadModelFile(o.out);
+  EXPECT_EQ(tuned.meta.training_options.at("extra_keys"), 0.5);
+  EXPECT_EQ(tuned.meta.training_options.at("init_from_step"), shipped.meta.training_step);
+  Inbetweener tuned_model(o.out);
+  FillControl control;
+  control.keys = {115};
+  control.root = true;
+  const std::vector<GapWindow> keyed =
+      GapWindowsOf(motion, tuned_model.rig(), {Gap{100, 130}}, control);
+  std::vector<PoseMatrix> c;
+  tuned_model.Predict(keyed, &c);
+  const PoseMatrix truth = PosesOf(motion, tuned_model.rig());
+  EXPECT_EQ(c[0].row(115 - 101), truth.row(115));
+  for (int f = 101; f < 130; ++f)
+    for (int k = 0; k < 4; ++k) EXPECT_EQ(c[0](f - 101, k), truth(f, k));
+  // The shipped model refuses keys.
+  std::vector<PoseMatrix> d;
+  try {
+    old_model.Predict(keyed, &d);
+    ADD_FAILURE() << "the shipped model took keys";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("no known-mask inputs"), std::string::npos);
+  }
+}
+
+}  // namespace
+}  // namespace silk
