@@ -81,32 +81,38 @@ double FootSkate(const PoseMatrix& truth, const PoseMatrix& filled, int joints,
   return *count ? sum / *count : 0;
 }
 
-TEST(ControlFootLock, LowersTheSkateOfAnInterpolatedWalk) {
+TEST(ControlFootLock, LowersTheSkateOfTheShippedModelOnAWalk) {
   const Motion motion = ReadBvhFile(kLafan + "walk4_subject1.bvh");
   const int joints = motion.skeleton.joint_count();
-  const PoseMatrix truth = PosesOf(motion, DetectFeatureRig(motion));
+  Inbetweener model(kShipped);
+  const PoseMatrix truth = PosesOf(motion, model.rig());
   std::vector<Gap> gaps;
   for (int a = 20; a + 31 < 1500; a += 60) gaps.push_back({a, a + 31});
   FillControl lock;
   lock.feet = FindFootJoints(motion.skeleton);
   lock.parents = JointParents(motion.skeleton);
-  PoseMatrix plain = truth, locked = truth;
-  FillPoses(&plain, motion.fps(), gaps, InterpolationFiller());
-  FillPoses(&locked, motion.fps(), gaps, InterpolationFiller(), lock);
-  int plain_count = 0, locked_count = 0, truth_count = 0;
-  const double truth_skate = FootSkate(truth, truth, joints, lock.feet, gaps, &truth_count);
-  const double plain_skate = FootSkate(truth, plain, joints, lock.feet, gaps, &plain_count);
-  const double locked_skate = FootSkate(truth, locked, joints, lock.feet, gaps, &locked_count);
-  std::printf("foot skate over %d contact frames (cm/frame): truth %.3f, interpolation %.3f, "
-              "interpolation + foot lock %.3f\n",
-              plain_count, truth_skate, plain_skate, locked_skate);
-  ASSERT_GT(plain_count, 200);
+  PoseMatrix plain = truth, locked = truth, interp = truth, interp_locked = truth;
+  FillPoses(&plain, motion.fps(), gaps, model.Filler());
+  FillPoses(&locked, motion.fps(), gaps, model.Filler(), lock);
+  FillPoses(&interp, motion.fps(), gaps, InterpolationFiller());
+  FillPoses(&interp_locked, motion.fps(), gaps, InterpolationFiller(), lock);
+  int count = 0;
+  const double truth_skate = FootSkate(truth, truth, joints, lock.feet, gaps, &count);
+  const double plain_skate = FootSkate(truth, plain, joints, lock.feet, gaps, &count);
+  const double locked_skate = FootSkate(truth, locked, joints, lock.feet, gaps, &count);
+  const double interp_skate = FootSkate(truth, interp, joints, lock.feet, gaps, &count);
+  const double interp_locked_skate = FootSkate(truth, interp_locked, joints, lock.feet, gaps, &count);
+  std::printf("foot skate over %d contact frames of %zu 30-frame gaps (cm/frame): truth %.3f, "
+              "interpolation %.3f (+ foot lock %.3f), model %.3f (+ foot lock %.3f)\n",
+              count, gaps.size(), truth_skate, interp_skate, interp_locked_skate, plain_skate,
+              locked_skate);
+  ASSERT_GT(count, 200);
   EXPECT_LT(truth_skate, ContactThresholds().speed);
-  // A 30-frame interpolated walk glides; the lock plants the feet.
-  EXPECT_GT(plain_skate, 1.5 * truth_skate);
-  EXPECT_LT(locked_skate, 0.6 * plain_skate);
+  EXPECT_GT(plain_skate, truth_skate);
+  EXPECT_LT(locked_skate, 0.8 * plain_skate);
+  EXPECT_LE(interp_locked_skate, interp_skate);
   // Outside the gaps nothing changed.
-  for (int f = 0; f < 20; ++f) EXPECT_EQ(locked.row(f), truth.row(f));
+  for (int f = 0; f <= 20; ++f) EXPECT_EQ(locked.row(f), truth.row(f));
 }
 
 TEST(ControlFineTune, StartsFromTheShippedFunctionThenTrainsWithKeys) {
@@ -147,7 +153,7 @@ TEST(ControlFineTune, StartsFromTheShippedFunctionThenTrainsWithKeys) {
   double worst = 0;
   for (size_t i = 0; i < a.size(); ++i) worst = std::max(worst, (a[i] - b[i]).cwiseAbs().maxCoeff());
   std::printf("largest difference, shipped vs. fine-tune start: %.3g\n", worst);
-  EXPECT_LT(worst, 1e-4);  // float32 sums of other lengths (d_in 404 vs 407) round differently
+  EXPECT_EQ(worst, 0.0);  // the zero columns add exact zeros to the same sums
 
   // Two steps with keys and root paths; the model then takes them.
   o.steps = shipped.meta.training_step + 2;

@@ -18,6 +18,11 @@ namespace silk {
 struct ContactThresholds {
   double height = 15.0;  // cm above y = 0
   double speed = 1.0;    // cm per frame (30 cm/s at 30 fps)
+  // LockFeet only: in generated frames a foot counts as planted below this speed (a model's
+  // planted feet slide more than captured ones: that is what the lock removes), or while it
+  // stays within `pin_radius` (horizontally) of a given frame's planted foot next to it.
+  double generated_speed = 2.0;
+  double pin_radius = 10.0;
 };
 
 // The feet: the end joints of the leg chains (FindIkChains legs: LeftFoot/RightFoot, Foot_L/

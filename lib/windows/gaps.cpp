@@ -382,7 +382,26 @@ void LockFeet(const GapWindow& window, const std::vector<int>& feet,
     if (foot < 0 || foot >= joints) continue;
     std::vector<Vec3> world(rows);
     for (int r = 0; r < rows; ++r) world[r] = WorldJointPosition(pose_row(r), joints, foot);
-    const std::vector<char> contact = DetectContacts(world, thresholds);
+    std::vector<char> contact = DetectContacts(world, thresholds);
+    for (int r = 1; r < rows; ++r)
+      if (is_generated(r))
+        contact[r] = world[r].y() < thresholds.height &&
+                     std::hypot(world[r].x() - world[r - 1].x(), world[r].z() - world[r - 1].z()) <
+                         thresholds.generated_speed;
+    // A given frame's planted foot stays planted in the generated frames next to it while the
+    // generated foot is low and near.
+    for (int k = window.anchor_row(); k <= window.target_row(); ++k) {
+      if (is_generated(k) || !contact[k]) continue;
+      for (int step : {-1, 1})
+        for (int r = k + step; r > window.anchor_row() && r < window.target_row() && is_generated(r);
+             r += step) {
+          if (world[r].y() >= thresholds.height ||
+              std::hypot(world[r].x() - world[k].x(), world[r].z() - world[k].z()) >=
+                  thresholds.pin_radius)
+            break;
+          contact[r] = 1;
+        }
+    }
     // The world offset of each row's foot, and its weight (1 inside a pinned run).
     std::vector<Vec3> offset(rows, Vec3::Zero());
     std::vector<double> weight(rows, 0.0);
