@@ -58,8 +58,8 @@ std::vector<Method> ModelMethods(const std::string& model_path, const Benchmark&
   auto model = std::make_shared<Inbetweener>(model_path, device);
   std::string name = model_path.substr(model_path.find_last_of('/') + 1);
   const std::vector<IkChain> chains = FindIkChains(skeleton, ParseIkMode(ik_mode));
-  std::vector<Method> methods{ModelBenchmarkMethod(model, skeleton, benchmark.stats.skeleton,
-                                                   chains, name, condition)};
+  std::vector<Method> methods{
+      ModelBenchmarkMethod(model, skeleton, benchmark.stats.skeleton, chains, name, condition)};
   if (foot_lock)
     methods.push_back(ModelBenchmarkMethod(model, skeleton, benchmark.stats.skeleton, chains,
                                            name + " + foot-lock", condition, true));
@@ -158,9 +158,8 @@ void PrintJson(const Benchmark& benchmark, const BenchmarkOptions& options,
 int Run(const Args& args) {
   po::options_description options("Options");
   std::vector<std::string> folders, models;
-  std::string train, test, lengths_text, forward_text, ik_mode, device, keys = "none",
-                                                                     root = "none",
-                                                                     foot_lock = "off";
+  std::string train, test, lengths_text, forward_text, ik_mode, device,
+      keys = "none", root = "none", foot_lock = "off";
   options.add_options()(
       "data", po::value(&folders)->multitoken()->composing()->required(),
       "folder(s) with LaFAN1-style BVH files named <theme><take>_subject<N>[_...].bvh (required)")(
@@ -216,8 +215,8 @@ int Run(const Args& args) {
   std::string conditions;
   if (condition.key_mid) conditions = "the key at the gap's middle (--keys mid)";
   if (condition.root_keep)
-    conditions += std::string(conditions.empty() ? "" : "; ") +
-                  "the ground truth's root path (--root keep)";
+    conditions +=
+        std::string(conditions.empty() ? "" : "; ") + "the ground truth's root path (--root keep)";
   ParseIkMode(ik_mode);  // a bad --ik fails before the data is loaded
 
   const bool tty = isatty(STDERR_FILENO) != 0;
@@ -234,7 +233,8 @@ int Run(const Args& args) {
       ZeroVelocityMethod(benchmark_options.context, condition, benchmark.forward),
       InterpolationMethod(benchmark_options.context, condition, benchmark.forward)};
   for (const std::string& model : models)
-    for (Method& m : ModelMethods(model, benchmark, ik_mode, device, condition, foot_lock == "auto"))
+    for (Method& m :
+         ModelMethods(model, benchmark, ik_mode, device, condition, foot_lock == "auto"))
       methods.push_back(std::move(m));
   const double load_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

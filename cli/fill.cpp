@@ -113,9 +113,8 @@ int Run(const Args& args) {
       "auto: pin each planted foot inside the gaps (two-bone IK, easing in and out); off")(
       "feet", po::value<std::string>(),
       "foot joints for --foot-lock, by name, e.g. LeftFoot,RightFoot (default: the leg chains' "
-      "ends)")(
-      "contact-height", po::value<double>()->default_value(ContactThresholds{}.height),
-      "a foot is planted below this height (file units above y = 0) ...")(
+      "ends)")("contact-height", po::value<double>()->default_value(ContactThresholds{}.height),
+               "a foot is planted below this height (file units above y = 0) ...")(
       "contact-speed", po::value<double>()->default_value(ContactThresholds{}.speed),
       "... and below this horizontal speed (file units per frame)");
   po::positional_options_description positional;
@@ -219,8 +218,9 @@ int Run(const Args& args) {
       control.feet = vm.count("feet") ? ParseFootJoints(skeleton, vm["feet"].as<std::string>())
                                       : FindFootJoints(skeleton);
       if (control.feet.empty())
-        throw Error("--foot-lock auto: no foot joints found by name (LeftFoot, Foot_L, ...): "
-                    "name them with --feet A,B");
+        throw Error(
+            "--foot-lock auto: no foot joints found by name (LeftFoot, Foot_L, ...): "
+            "name them with --feet A,B");
       control.parents = JointParents(skeleton);
       control.contacts = contacts;
     }
@@ -241,12 +241,12 @@ int Run(const Args& args) {
                            : need_rig ? DetectFeatureRig(motion)
                                       : FeatureRig{};
     if (foot_lock == "auto" && chains.empty())
-      throw Error("--foot-lock auto pins the feet through the leg IK: it needs --ik legs or "
-                  "limbs (or --ik-chains) for BVH input");
+      throw Error(
+          "--foot-lock auto pins the feet through the leg IK: it needs --ik legs or "
+          "limbs (or --ik-chains) for BVH input");
     if (control_wanted) {
-      const PoseMatrix clip_poses = root_option.empty() || root_option == "keep"
-                                        ? PoseMatrix()
-                                        : PosesOf(motion, rig);
+      const PoseMatrix clip_poses =
+          root_option.empty() || root_option == "keep" ? PoseMatrix() : PosesOf(motion, rig);
       const FillControl control = make_control(motion.skeleton, rig, &clip_poses, gaps);
       const PoseFiller filler =
           interp ? InterpolationFiller() : ModelFiller(*model, motion.skeleton, rig);

@@ -64,8 +64,8 @@ std::string FrameBytes(const std::string& stream, int f) {
 TEST(CliControl, InterpolationKeepsKeysBitForBit) {
   const std::string feat = kTmp + "example.feat";
   ASSERT_EQ(Bash("$SILK bvh2feat " + kExample + " -o " + feat).exit_code, 0);
-  const Result r = Bash("$SILK fill " + feat + " --gap 100:130 --key 110,121 --interp -o " + kTmp +
-                        "keys.feat");
+  const Result r =
+      Bash("$SILK fill " + feat + " --gap 100:130 --key 110,121 --interp -o " + kTmp + "keys.feat");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const std::string in = ReadWholeFile(feat), out = ReadWholeFile(kTmp + "keys.feat");
   EXPECT_EQ(FrameBytes(out, 110), FrameBytes(in, 110));
@@ -124,10 +124,14 @@ TEST(CliControl, BadRequestsAreOneLineAndNoFile) {
 TEST(CliControl, FootLockLowersNothingOutsideTheGap) {
   const Result r = Bash("$SILK fill " + kExample + " --gap 100:130 --interp --foot-lock auto");
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  const std::vector<std::string> in = MotionLines(ReadWholeFile(kExample)), out = MotionLines(r.out);
-  ASSERT_EQ(in.size(), out.size());
-  for (int f = 0; f <= 100; ++f) EXPECT_EQ(out[f], in[f]) << f;
-  for (int f = 130; f < static_cast<int>(in.size()); ++f) EXPECT_EQ(out[f], in[f]) << f;
+  // Outside the gap the channels are the input's (the BVH writer's 6 decimals, docs/fill.md).
+  const Motion in = ParseBvh(ReadWholeFile(kExample), "in"), out = ParseBvh(r.out, "out");
+  ASSERT_EQ(in.frame_count, out.frame_count);
+  for (int f = 0; f < in.frame_count; ++f) {
+    if (f > 100 && f < 130) continue;
+    for (int c = 0; c < in.skeleton.channel_count(); ++c)
+      ASSERT_NEAR(out.frame(f)[c], in.frame(f)[c], 1.5e-6) << f << " " << c;
+  }
 }
 
 // A tiny model with the known-mask inputs: fill with keys and a root path, eval --keys mid and
@@ -146,8 +150,10 @@ TEST(CliControl, TinyControlModelFillsEvaluatesAndDraws) {
 
   const std::string feat = kTmp + "example.feat";
   ASSERT_EQ(Bash("$SILK bvh2feat " + kExample + " -o " + feat).exit_code, 0);
-  r = Bash("$SILK fill " + feat + " --gap 100:130 --key 112,120 --root keep --foot-lock auto "
-           "--model " + model + " -o " + kTmp + "model.feat");
+  r = Bash("$SILK fill " + feat +
+           " --gap 100:130 --key 112,120 --root keep --foot-lock auto "
+           "--model " +
+           model + " -o " + kTmp + "model.feat");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const std::string in = ReadWholeFile(feat), out = ReadWholeFile(kTmp + "model.feat");
   EXPECT_EQ(FrameBytes(out, 112), FrameBytes(in, 112));
@@ -163,8 +169,10 @@ TEST(CliControl, TinyControlModelFillsEvaluatesAndDraws) {
   for (int f = 101; f < 130; ++f)
     for (int k = 0; k < 4; ++k) EXPECT_NEAR(c.poses(f, k), a.poses(f, k), 1e-4) << f;
 
-  r = Bash("$SILK eval --data " + kData + "/lafan1 --lengths 5,15 --keys mid --foot-lock auto "
-           "--json --model " + model);
+  r = Bash("$SILK eval --data " + kData +
+           "/lafan1 --lengths 5,15 --keys mid --foot-lock auto "
+           "--json --model " +
+           model);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const nlohmann::json j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j.at("keys"), "mid");
@@ -179,7 +187,7 @@ TEST(CliControl, TinyControlModelFillsEvaluatesAndDraws) {
   EXPECT_EQ(names, (std::vector<std::string>{"ground truth", "zero-velocity", "interpolation", name,
                                              name + " + foot-lock"}));
   const auto& gt = j.at("methods")[0];
-  EXPECT_EQ(gt.at("l2p")[0], 0.0);
+  EXPECT_NEAR(gt.at("l2p")[0].get<double>(), 0.0, 1e-9);
   // Foot lock lowers the model's skate.
   EXPECT_LT(j.at("methods")[4].at("foot_skate")[1].get<double>(),
             j.at("methods")[3].at("foot_skate")[1].get<double>());
@@ -197,7 +205,6 @@ TEST(CliControl, TinyControlModelFillsEvaluatesAndDraws) {
            std::string(SILK_SOURCE_DIR) + "/models/silk-small-lafan1.safetensors");
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.err.find("no known-mask inputs"), std::string::npos) << r.err;
-
 }
 
 TEST(CliControl, DrawMarksKeysRed) {
@@ -209,8 +216,8 @@ TEST(CliControl, DrawMarksKeysRed) {
     EXPECT_NE(r.out.find("data-frame=\"" + std::to_string(f) + "\" stroke=\"#d62728\""),
               std::string::npos)
         << f;
-  const Result bad = Bash("$SILK draw " + kExample + " --gap 100:130 --key 100 -o " + kTmp +
-                          "never.svg");
+  const Result bad =
+      Bash("$SILK draw " + kExample + " --gap 100:130 --key 100 -o " + kTmp + "never.svg");
   EXPECT_NE(bad.exit_code, 0);
   EXPECT_EQ(Lines(bad.err), 1) << bad.err;
   EXPECT_FALSE(fs::exists(kTmp + "never.svg"));

@@ -101,11 +101,13 @@ TEST(ControlFootLock, LowersTheSkateOfTheShippedModelOnAWalk) {
   const double plain_skate = FootSkate(truth, plain, joints, lock.feet, gaps, &count);
   const double locked_skate = FootSkate(truth, locked, joints, lock.feet, gaps, &count);
   const double interp_skate = FootSkate(truth, interp, joints, lock.feet, gaps, &count);
-  const double interp_locked_skate = FootSkate(truth, interp_locked, joints, lock.feet, gaps, &count);
-  std::printf("foot skate over %d contact frames of %zu 30-frame gaps (cm/frame): truth %.3f, "
-              "interpolation %.3f (+ foot lock %.3f), model %.3f (+ foot lock %.3f)\n",
-              count, gaps.size(), truth_skate, interp_skate, interp_locked_skate, plain_skate,
-              locked_skate);
+  const double interp_locked_skate =
+      FootSkate(truth, interp_locked, joints, lock.feet, gaps, &count);
+  std::printf(
+      "foot skate over %d contact frames of %zu 30-frame gaps (cm/frame): truth %.3f, "
+      "interpolation %.3f (+ foot lock %.3f), model %.3f (+ foot lock %.3f)\n",
+      count, gaps.size(), truth_skate, interp_skate, interp_locked_skate, plain_skate,
+      locked_skate);
   ASSERT_GT(count, 200);
   EXPECT_LT(truth_skate, ContactThresholds().speed);
   EXPECT_GT(plain_skate, truth_skate);
@@ -151,7 +153,8 @@ TEST(ControlFineTune, StartsFromTheShippedFunctionThenTrainsWithKeys) {
   old_model.Predict(windows, &a);
   new_model.Predict(windows, &b);
   double worst = 0;
-  for (size_t i = 0; i < a.size(); ++i) worst = std::max(worst, (a[i] - b[i]).cwiseAbs().maxCoeff());
+  for (size_t i = 0; i < a.size(); ++i)
+    worst = std::max(worst, (a[i] - b[i]).cwiseAbs().maxCoeff());
   std::printf("largest difference, shipped vs. fine-tune start: %.3g\n", worst);
   EXPECT_EQ(worst, 0.0);  // the zero columns add exact zeros to the same sums
 

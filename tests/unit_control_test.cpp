@@ -92,8 +92,8 @@ PoseMatrix WalkingPoses(int frames) {
   PoseMatrix poses(frames, PoseSize(1));
   for (int f = 0; f < frames; ++f) {
     const double theta = 0.01 * f;
-    poses.row(f) << 3.0 * f, 0.5 * f, std::cos(theta), std::sin(theta), 0.1 * f, 90 + f % 7,
-        0.2, 1, 0, 0, 0, 1, 0;
+    poses.row(f) << 3.0 * f, 0.5 * f, std::cos(theta), std::sin(theta), 0.1 * f, 90 + f % 7, 0.2, 1,
+        0, 0, 0, 1, 0;
   }
   return poses;
 }
@@ -131,8 +131,9 @@ TEST(ControlFill, GivenRootPathIsTheInputs) {
   const PoseMatrix path = AlignedRootPath(original, other, {Gap{15, 40}});
   for (int f = 16; f < 40; ++f)
     for (int c = 0; c < 4; ++c) EXPECT_NEAR(path(f, c), original(f, c), 1e-9) << f;
-  EXPECT_NE(ErrorOf([&] { AlignedRootPath(original, WalkingPoses(30), {Gap{15, 40}}); })
-                .find("needs frames up to 40"),
+  EXPECT_NE(ErrorOf([&] {
+              AlignedRootPath(original, WalkingPoses(30), {Gap{15, 40}});
+            }).find("needs frames up to 40"),
             std::string::npos);
 }
 
@@ -152,10 +153,10 @@ TEST(ControlFootLock, PinsASlidingPlantedFoot) {
   const int frames = 50;
   PoseMatrix poses = PoseMatrix::Zero(frames, PoseSize(2));
   for (int f = 0; f < frames; ++f) {
-    poses(f, 2) = 1.0;                   // cos θ
-    poses(f, 4 + 1) = 90;                // root height
-    poses(f, 4 + 3 + 0) = 10;            // foot x in root space
-    poses(f, 4 + 3 + 1) = 3;             // foot height
+    poses(f, 2) = 1.0;         // cos θ
+    poses(f, 4 + 1) = 90;      // root height
+    poses(f, 4 + 3 + 0) = 10;  // foot x in root space
+    poses(f, 4 + 3 + 1) = 3;   // foot height
     poses(f, 10 + 0) = poses(f, 10 + 3) = poses(f, 10 + 6) = poses(f, 10 + 9) = 1.0;
   }
   PoseFiller sliding = [](const std::vector<GapWindow>& windows, std::vector<PoseMatrix>* out) {

@@ -168,7 +168,7 @@ struct Benchmark {
   BenchmarkStats stats;
   std::vector<BenchmarkWindow> windows;  // test windows, files sorted by name, then by start
   int context = 10;
-  ForwardAxis forward;  // the one used (detected or given)
+  ForwardAxis forward;    // the one used (detected or given)
   std::vector<int> feet;  // foot joints of the test skeleton (FindFootJoints), for foot skate
 };
 

@@ -57,7 +57,8 @@ Method PoseFillerBenchmarkMethod(PoseFiller filler, const FeatureRig& rig, const
     filler(gap_windows, &generated);
     for (size_t i = 0; i < windows.size(); ++i) {
       ApplyKnownRows(gap_windows[i], &generated[i]);
-      if (!feet.empty()) LockFeet(gap_windows[i], feet, parents, ContactThresholds(), &generated[i]);
+      if (!feet.empty())
+        LockFeet(gap_windows[i], feet, parents, ContactThresholds(), &generated[i]);
     }
     ReconstructOptions reconstruct;
     reconstruct.ik_chains = ik_chains;

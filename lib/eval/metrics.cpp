@@ -98,7 +98,8 @@ Method ZeroVelocityMethod(int context, const EvalCondition& condition, const For
   return method;
 }
 
-Method InterpolationMethod(int context, const EvalCondition& condition, const ForwardAxis& forward) {
+Method InterpolationMethod(int context, const EvalCondition& condition,
+                           const ForwardAxis& forward) {
   Method method;
   method.name = "interpolation";
   method.condition = condition;
@@ -120,7 +121,8 @@ Method InterpolationMethod(int context, const EvalCondition& condition, const Fo
             (1.0 - w) * gt.root_positions[last] + w * gt.root_positions[target];
       }
       if (to < n) {  // the key itself
-        for (int j = 0; j < gt.joint_count; ++j) prediction->rotation(to, j) = gt.rotation(target, j);
+        for (int j = 0; j < gt.joint_count; ++j)
+          prediction->rotation(to, j) = gt.rotation(target, j);
         prediction->root_positions[to] = gt.root_positions[target];
       }
     }
@@ -135,7 +137,8 @@ Method GroundTruthMethod(int context) {
   method.predict = [context](const BenchmarkWindow& window, int n, LocalClip* prediction) {
     const LocalClip& gt = window.local;
     for (int k = 0; k < n; ++k) {
-      for (int j = 0; j < gt.joint_count; ++j) prediction->rotation(k, j) = gt.rotation(context + k, j);
+      for (int j = 0; j < gt.joint_count; ++j)
+        prediction->rotation(k, j) = gt.rotation(context + k, j);
       prediction->root_positions[k] = gt.root_positions[context + k];
     }
   };

@@ -101,7 +101,8 @@ void Inbetweener::Predict(const std::vector<GapWindow>& windows,
         }
         if (options_.fill == MissingFill::kSlerp) {
           if (!w.keys.empty() || w.root_given)
-            throw Error(path_ + ": a model trained with --fill slerp cannot take keys inside a "
+            throw Error(path_ +
+                        ": a model trained with --fill slerp cannot take keys inside a "
                         "gap or a given root path");
           const std::vector<double> filled =
               SlerpMissingInputs(poses.row(w.anchor_row()).data(), poses.row(w.target_row()).data(),

@@ -18,11 +18,11 @@ struct PoseStripRow {
 };
 
 struct PoseStripOptions {
-  int first = 0;            // first frame drawn
-  int last = 0;             // last frame drawn (inclusive)
-  int every = 1;            // draw frames first, first + every, ...; the gaps' keyframes always
-  std::vector<Gap> gaps;    // frames a+1..b-1 of each are "generated" (blue), a and b keyframes
-  std::vector<int> keys;    // keys inside the gaps (silk fill --key): red like a and b, always drawn
+  int first = 0;          // first frame drawn
+  int last = 0;           // last frame drawn (inclusive)
+  int every = 1;          // draw frames first, first + every, ...; the gaps' keyframes always
+  std::vector<Gap> gaps;  // frames a+1..b-1 of each are "generated" (blue), a and b keyframes
+  std::vector<int> keys;  // keys inside the gaps (silk fill --key): red like a and b, always drawn
   int figure_height = 150;  // pixels from the lowest to the highest joint of the whole strip
   std::string title;
 };

@@ -462,8 +462,8 @@ std::vector<WindowControl> DrawWindowControls(uint64_t seed, int64_t step, int c
                                               double extra_keys, double known_root) {
   // Its own generator per step (not the gap-length one): a resumed run draws the same controls
   // without any state in the resume file.
-  std::mt19937_64 rng(seed * 0xD1B54A32D192ED03ULL + static_cast<uint64_t>(step) * 0x9E3779B97F4A7C15ULL +
-                      0x5EED);
+  std::mt19937_64 rng(seed * 0xD1B54A32D192ED03ULL +
+                      static_cast<uint64_t>(step) * 0x9E3779B97F4A7C15ULL + 0x5EED);
   std::uniform_real_distribution<double> uniform(0.0, 1.0);
   std::vector<WindowControl> controls(count);
   for (WindowControl& control : controls) {

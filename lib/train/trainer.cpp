@@ -175,8 +175,9 @@ TrainResult TrainRank(const TrainOptions& o, const ProcessGroup& group, bool* se
   if (control && o.data_options.fill != MissingFill::kZeros)
     throw Error("--extra-keys / --known-root need --fill zeros");
   if (!o.init_from.empty() && o.resume)
-    throw Error("--init-from starts a new run: it cannot go with --resume (the checkpoint has "
-                "the weights)");
+    throw Error(
+        "--init-from starts a new run: it cannot go with --resume (the checkpoint has "
+        "the weights)");
   // Read before anything is written, so that a bad file is one error line and no output.
   std::optional<ModelFile> init;
   if (!o.init_from.empty()) init = LoadModelFile(o.init_from);
@@ -248,11 +249,9 @@ TrainResult TrainRank(const TrainOptions& o, const ProcessGroup& group, bool* se
     const nlohmann::json theirs = strip(init->meta.feature_layout);
     for (auto it = mine.begin(); it != mine.end(); ++it)
       if (!theirs.contains(it.key()) || theirs.at(it.key()) != it.value())
-        throw Error("--init-from " + o.init_from + ": the model's feature layout has " +
-                    it.key() + " = " +
-                    (theirs.contains(it.key()) ? theirs.at(it.key()).dump() : "(none)") +
-                    ", this run " + it.value().dump() +
-                    " (pass the switches it was trained with)");
+        throw Error("--init-from " + o.init_from + ": the model's feature layout has " + it.key() +
+                    " = " + (theirs.contains(it.key()) ? theirs.at(it.key()).dump() : "(none)") +
+                    ", this run " + it.value().dump() + " (pass the switches it was trained with)");
     CheckCompatible(init->meta, SkeletonJson(corpus.skeleton), init->meta.feature_layout);
   }
   config.d_in = InputFeatureCount(joints, data_options);
@@ -575,8 +574,8 @@ TrainResult TrainRank(const TrainOptions& o, const ProcessGroup& group, bool* se
     const auto first = windows.begin() + int64_t{group.rank()} * o.batch;
     std::vector<WindowControl> controls;
     if (control) {
-      const std::vector<WindowControl> all = DrawWindowControls(
-          o.seed, step, global_batch, missing, o.extra_keys, o.known_root);
+      const std::vector<WindowControl> all =
+          DrawWindowControls(o.seed, step, global_batch, missing, o.extra_keys, o.known_root);
       controls.assign(all.begin() + int64_t{group.rank()} * o.batch,
                       all.begin() + int64_t{group.rank()} * o.batch + o.batch);
     }

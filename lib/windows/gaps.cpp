@@ -204,8 +204,7 @@ std::vector<int> ValidateKeys(std::vector<int> keys, const std::vector<Gap>& gap
         list += (list.empty() ? "" : ", ") + std::to_string(gap.a + 1) + ".." +
                 std::to_string(gap.b - 1);
       throw Error("--key " + std::to_string(key) +
-                  " is not inside a gap: a key must be one of the generated frames (" + list +
-                  ")");
+                  " is not inside a gap: a key must be one of the generated frames (" + list + ")");
     }
   }
   return keys;
@@ -259,12 +258,12 @@ std::vector<GapWindow> GapWindowsOf(const Motion& motion, const FeatureRig& rig,
   const int joints = motion.skeleton.joint_count();
   std::vector<GapWindow> windows;
   for (const Gap& gap : gaps) {
-    windows.push_back(MakeWindow(gap, motion.frame_count, joints, motion.fps(), gaps, control,
-                                 [&](int f) {
-      Eigen::RowVectorXd pose(PoseSize(joints));
-      PoseOfGlobal(GlobalPoseOf(motion, f), rig, pose.data());
-      return pose;
-    }));
+    windows.push_back(
+        MakeWindow(gap, motion.frame_count, joints, motion.fps(), gaps, control, [&](int f) {
+          Eigen::RowVectorXd pose(PoseSize(joints));
+          PoseOfGlobal(GlobalPoseOf(motion, f), rig, pose.data());
+          return pose;
+        }));
   }
   return windows;
 }
@@ -347,7 +346,8 @@ PoseFiller InterpolationFiller() {
           rows.middleRows(from - window.anchor_row(), to - from - 1) =
               InterpolatePoses(window.poses.row(from).data(), window.poses.row(to).data(),
                                window.joints, to - from - 1);
-        if (to != window.target_row()) rows.row(to - window.anchor_row() - 1) = window.poses.row(to);
+        if (to != window.target_row())
+          rows.row(to - window.anchor_row() - 1) = window.poses.row(to);
       }
       (*generated)[i] = std::move(rows);
     }
@@ -393,8 +393,8 @@ void LockFeet(const GapWindow& window, const std::vector<int>& feet,
     for (int k = window.anchor_row(); k <= window.target_row(); ++k) {
       if (is_generated(k) || !contact[k]) continue;
       for (int step : {-1, 1})
-        for (int r = k + step; r > window.anchor_row() && r < window.target_row() && is_generated(r);
-             r += step) {
+        for (int r = k + step;
+             r > window.anchor_row() && r < window.target_row() && is_generated(r); r += step) {
           if (world[r].y() >= thresholds.height ||
               std::hypot(world[r].x() - world[k].x(), world[r].z() - world[k].z()) >=
                   thresholds.pin_radius)
@@ -475,7 +475,8 @@ void LockFeet(const GapWindow& window, const std::vector<int>& feet,
       if (!is_generated(r) || weight[r] == 0.0) continue;
       double* pose = generated->row(r - first_missing).data();
       const Vec3 d = weight[r] * offset[r];
-      // World offset -> root space: R_y(θ)^-1 = the transpose of [[c, 0, s], [0, 1, 0], [-s, 0, c]].
+      // World offset -> root space: R_y(θ)^-1 = the transpose of [[c, 0, s], [0, 1, 0], [-s, 0,
+      // c]].
       const double c = pose[2], s = pose[3];
       const Vec3 local(c * d.x() - s * d.z(), d.y(), s * d.x() + c * d.z());
       for (int j = 0; j < joints; ++j) {

@@ -110,12 +110,10 @@ using PoseFiller =
 // With `control`, the keys inside each gap and the root path fill their rows (GapWindow::keys,
 // root_given).
 std::vector<GapWindow> GapWindowsOf(const PoseMatrix& poses, double fps,
-                                    const std::vector<Gap>& gaps,
-                                    const FillControl& control = {});
+                                    const std::vector<Gap>& gaps, const FillControl& control = {});
 // The same for a BVH motion: poses (PosesOf layout, `rig`) of only the frames the windows use.
 std::vector<GapWindow> GapWindowsOf(const Motion& motion, const FeatureRig& rig,
-                                    const std::vector<Gap>& gaps,
-                                    const FillControl& control = {});
+                                    const std::vector<Gap>& gaps, const FillControl& control = {});
 
 // A window's poses made translation- and yaw-invariant as the model expects (design section 1):
 // the trajectory moved so that the start keyframe a sits at the origin facing +X; missing rows

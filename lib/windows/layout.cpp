@@ -82,9 +82,10 @@ void WriteInputRow(const double* raw, RowKnown known, int joints, const Normalis
   const int values = InputValueCount(joints, options);
   const int pose_size = PoseSize(joints);
   if (!options.known_mask && known != RowKnown::kAll && known != RowKnown::kNone)
-    throw Error("this model has no known-mask inputs: it cannot take keys inside a gap or a "
-                "given root path (fine-tune it with silk train --init-from ... --extra-keys P "
-                "--known-root P)");
+    throw Error(
+        "this model has no known-mask inputs: it cannot take keys inside a gap or a "
+        "given root path (fine-tune it with silk train --init-from ... --extra-keys P "
+        "--known-root P)");
   int given = 0;  // values [0, given) are z-scored, the rest stay 0
   switch (known) {
     case RowKnown::kAll:
@@ -101,8 +102,8 @@ void WriteInputRow(const double* raw, RowKnown known, int joints, const Normalis
       break;
   }
   for (int c = 0; c < values; ++c)
-    row[c] = c < given ? static_cast<float>((raw[c] - norm.input_mean[c]) / norm.input_std[c])
-                       : 0.0f;
+    row[c] =
+        c < given ? static_cast<float>((raw[c] - norm.input_mean[c]) / norm.input_std[c]) : 0.0f;
   if (!options.known_mask) return;
   float* mask = row + values;
   mask[kMaskRoot] = known != RowKnown::kNone ? 1.0f : 0.0f;
@@ -123,16 +124,17 @@ nlohmann::json SkeletonJson(const Skeleton& skeleton) {
 nlohmann::json FeatureLayoutJson(const Skeleton& skeleton, const FeatureRig& rig,
                                  const DataOptions& options) {
   const int joints = skeleton.joint_count();
-  nlohmann::json layout = {{"pelvis", rig.pelvis},
-          {"pelvis_name", rig.pelvis >= 0 && rig.pelvis < joints ? skeleton.joints[rig.pelvis].name
-                                                                 : std::string()},
-          {"forward_axis", FormatForwardAxis(rig.forward)},
-          {"pose_space", ToString(options.pose_space)},
-          {"velocity", ToString(options.velocity)},
-          {"fill", ToString(options.fill)},
-          {"keypos", options.keyframe_position},
-          {"d_in", InputFeatureCount(joints, options)},
-          {"d_out", OutputFeatureCount(joints, options)}};
+  nlohmann::json layout = {
+      {"pelvis", rig.pelvis},
+      {"pelvis_name",
+       rig.pelvis >= 0 && rig.pelvis < joints ? skeleton.joints[rig.pelvis].name : std::string()},
+      {"forward_axis", FormatForwardAxis(rig.forward)},
+      {"pose_space", ToString(options.pose_space)},
+      {"velocity", ToString(options.velocity)},
+      {"fill", ToString(options.fill)},
+      {"keypos", options.keyframe_position},
+      {"d_in", InputFeatureCount(joints, options)},
+      {"d_out", OutputFeatureCount(joints, options)}};
   // Only when on, so that the layout of a model without it stays what older files hold.
   if (options.known_mask) {
     layout["known_mask"] = true;
