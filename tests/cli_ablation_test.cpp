@@ -110,7 +110,7 @@ TEST(CliAblation, KeyframePositionEmbeddingAlsoInEval) {
       Bash("$SILK eval --data " + kData + "/lafan1 --lengths 5 --json --model " + model);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const nlohmann::json j = nlohmann::json::parse(r.out);
-  ASSERT_EQ(j.at("methods").size(), 3u) << r.out.substr(0, 400);
+  ASSERT_EQ(j.at("methods").size(), 4u) << r.out.substr(0, 400);  // ground truth, 2 baselines
   EXPECT_NE(j.at("methods").dump().find("keypos.safetensors"), std::string::npos);
 }
 

@@ -43,17 +43,29 @@ TEST(CliEval, JsonHasTheProtocolAndBothBaselines) {
   EXPECT_EQ(j.at("lengths"), (std::vector<int>{5, 15, 30, 45}));
   EXPECT_GT(j.at("stats_windows").get<int>(), 5000);
   const auto& methods = j.at("methods");
-  ASSERT_EQ(methods.size(), 2u);
-  EXPECT_EQ(methods[0].at("name"), "zero-velocity");
-  EXPECT_EQ(methods[1].at("name"), "interpolation");
+  ASSERT_EQ(methods.size(), 3u);
+  EXPECT_EQ(methods[0].at("name"), "ground truth");
+  EXPECT_EQ(methods[1].at("name"), "zero-velocity");
+  EXPECT_EQ(methods[2].at("name"), "interpolation");
   for (const char* metric : {"l2q", "l2p", "npss"}) {
-    ASSERT_EQ(methods[0].at(metric).size(), 4u);
     ASSERT_EQ(methods[1].at(metric).size(), 4u);
+    ASSERT_EQ(methods[2].at(metric).size(), 4u);
     for (int k = 0; k < 4; ++k) {
-      const double zero = methods[0].at(metric)[k], interp = methods[1].at(metric)[k];
+      const double zero = methods[1].at(metric)[k], interp = methods[2].at(metric)[k];
       EXPECT_GT(interp, 0.0) << metric;
       EXPECT_LT(interp, zero) << metric << " at " << k;
+      EXPECT_NEAR(methods[0].at(metric)[k].get<double>(), 0.0, 1e-9) << metric;
     }
+  }
+  // Foot skate (issue 18): the ground truth's feet barely move while planted; both baselines
+  // slide more.
+  EXPECT_EQ(j.at("feet"), (std::vector<std::string>{"LeftFoot", "RightFoot"}));
+  for (int k = 0; k < 4; ++k) {
+    const double truth = methods[0].at("foot_skate")[k];
+    EXPECT_GT(truth, 0.0);
+    EXPECT_LT(truth, 1.0);
+    EXPECT_GT(methods[1].at("contact_frames")[k].get<long long>(), 500);
+    EXPECT_GT(methods[2].at("foot_skate")[k].get<double>(), truth) << k;
   }
   EXPECT_EQ(j.at("forward_axis"), "+Y");
   // The forward axis detected from the skeleton (dataio/features.h) is LaFAN1's +Y, so the
@@ -75,18 +87,18 @@ TEST(CliEval, TableHasOneRowPerMethodAndMatchesJson) {
   std::string line, interp_line;
   int method_rows = 0;
   while (std::getline(lines, line)) {
-    if (line.rfind("zero-velocity", 0) == 0) ++method_rows;
+    if (line.rfind("zero-velocity", 0) == 0 || line.rfind("ground truth", 0) == 0) ++method_rows;
     if (line.rfind("interpolation", 0) == 0) {
       ++method_rows;
       interp_line = line;
     }
   }
-  EXPECT_EQ(method_rows, 2);
+  EXPECT_EQ(method_rows, 3);
   const Result json = RunEval("--data " + kData + " --lengths 15 --json");
   ASSERT_EQ(json.exit_code, 0) << json.err;
   const nlohmann::json j = nlohmann::json::parse(json.out);
   char expected[64];
-  std::snprintf(expected, sizeof expected, "%9.4f", j["methods"][1]["l2p"][0].get<double>());
+  std::snprintf(expected, sizeof expected, "%9.4f", j["methods"][2]["l2p"][0].get<double>());
   EXPECT_NE(interp_line.find(expected), std::string::npos) << interp_line << " vs " << expected;
 }
 

@@ -107,7 +107,7 @@ TEST(CliModel, EvalScoresTheModelNextToTheBaselines) {
       Bash("$SILK eval --data " + kData + "/lafan1 --lengths 5 --json --model " + model);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const nlohmann::json j = nlohmann::json::parse(r.out);
-  ASSERT_EQ(j.at("methods").size(), 3u) << r.out.substr(0, 400);
+  ASSERT_EQ(j.at("methods").size(), 4u) << r.out.substr(0, 400);  // ground truth, 2 baselines
   const std::string dump = j.at("methods").dump();
   EXPECT_NE(dump.find("tiny.safetensors"), std::string::npos);
 }
