@@ -286,7 +286,17 @@ int Run(const Args& args) {
                                                           clip.header.frame_time, reconstruct)));
     }
   }
-  std::cerr << "silk fill: " << Summary(gaps, method) << "\n";
+  std::string extras;
+  if (!keys.empty()) {
+    extras += std::string(keys.size() == 1 ? "key" : "keys");
+    for (size_t i = 0; i < keys.size(); ++i) extras += (i ? ", " : " ") + std::to_string(keys[i]);
+  }
+  if (!root_option.empty())
+    extras += std::string(extras.empty() ? "" : "; ") + "root path from " +
+              (root_option == "keep" ? std::string("the input") : root_option);
+  if (foot_lock == "auto") extras += std::string(extras.empty() ? "" : "; ") + "feet locked";
+  std::cerr << "silk fill: " << Summary(gaps, method) << (extras.empty() ? "" : " (" + extras + ")")
+            << "\n";
   return 0;
 }
 
