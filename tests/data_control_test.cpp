@@ -192,3 +192,48 @@ TEST(ControlFineTune, StartsFromTheShippedFunctionThenTrainsWithKeys) {
 
 }  // namespace
 }  // namespace silk
+
+namespace silk {
+namespace {
+
+// --init-from MODEL with MODEL.resume next to it at the same step: the fine-tune continues
+// that run's AdamW (moments of the old columns copied, the new columns' zero, the same step).
+TEST(ControlFineTune, ContinuesTheOptimiserOfTheRunItStartsFrom) {
+  fs::create_directories(kTmp);
+  TrainOptions o;
+  o.data = {kLafan + "walk4_subject1.bvh", kLafan + "push1_subject2.bvh"};
+  o.validation_takes = std::vector<std::string>{};
+  o.sizes = ModelConfig::Preset("tiny", 1, 1);
+  o.batch = 4;
+  o.steps = 3;
+  o.warmup = 2;
+  o.quiet = true;
+  o.out = kTmp + "base.safetensors";
+  for (const char* suffix : {"", ".resume", ".log.csv"}) fs::remove_all(o.out + suffix);
+  Train(o);
+  TrainOptions f = o;
+  f.init_from = o.out;
+  f.extra_keys = 0.5;
+  f.out = kTmp + "continued.safetensors";
+  for (const char* suffix : {"", ".resume", ".log.csv"}) fs::remove_all(f.out + suffix);
+  Train(f);  // no step: the checkpoint is the starting point
+  const ResumeFile base = LoadResumeFile(ResumePathOf(o.out));
+  const ResumeFile continued = LoadResumeFile(ResumePathOf(f.out));
+  EXPECT_EQ(continued.state.at("adam_step"), 3);
+  const std::vector<float>& m0 = base.tensors.at("adam.m").data;
+  const std::vector<float>& m1 = continued.tensors.at("adam.m").data;
+  const int d_model = 64, old_in = 18 * 22 + 8, new_in = old_in + kKnownMaskColumns;
+  ASSERT_EQ(m1.size(), m0.size() + static_cast<size_t>(d_model) * kKnownMaskColumns);
+  // inp.weight is the first parameter: row by row, the old columns then three zeros.
+  for (int r = 0; r < d_model; ++r)
+    for (int c = 0; c < new_in; ++c)
+      ASSERT_EQ(m1[r * new_in + c], c < old_in ? m0[r * old_in + c] : 0.0f) << r << " " << c;
+  // Everything after it is the same.
+  const size_t tail = m0.size() - static_cast<size_t>(d_model) * old_in;
+  for (size_t i = 0; i < tail; ++i)
+    ASSERT_EQ(m1[m1.size() - tail + i], m0[m0.size() - tail + i]) << i;
+  EXPECT_NE(std::count(m0.begin(), m0.end(), 0.0f), static_cast<long>(m0.size()));
+}
+
+}  // namespace
+}  // namespace silk

@@ -360,6 +360,46 @@ TrainResult TrainRank(const TrainOptions& o, const ProcessGroup& group, bool* se
         inp = HostTensor({config.d_model, config.d_in}, std::move(padded));
       }
       model.ImportWeights(weights);
+      // The run's AdamW moments when MODEL.resume lies next to it at the same step: the
+      // fine-tune then continues that optimiser (the new columns' moments start at zero) instead
+      // of a fresh one, whose first bias-corrected steps move every weight by about lr.
+      const std::string init_resume = ResumePathOf(o.init_from);
+      if (fs::exists(init_resume)) {
+        const ResumeFile r = LoadResumeFile(init_resume);
+        if (r.step != init->meta.training_step) {
+          say(init_resume + " is at step " + std::to_string(r.step) + ", the model at " +
+              std::to_string(init->meta.training_step) + ": AdamW starts afresh");
+        } else {
+          const std::vector<float>& old_m = r.tensors.at("adam.m").data;
+          const std::vector<float>& old_v = r.tensors.at("adam.v").data;
+          std::vector<float> m(static_cast<size_t>(optimiser.parameter_count()), 0.0f);
+          std::vector<float> v(m.size(), 0.0f);
+          size_t from = 0, to = 0;
+          for (const SilkModel::Parameter& p : model.parameters()) {
+            const size_t n = static_cast<size_t>(p.value.numel());
+            const bool input = p.name == "inp.weight";
+            const size_t old_n = input ? static_cast<size_t>(config.d_model) * old_in : n;
+            if (from + old_n > old_m.size() || old_v.size() != old_m.size())
+              throw Error(init_resume + ": its AdamW moments do not fit " + o.init_from);
+            if (input) {
+              for (int row = 0; row < config.d_model; ++row)
+                for (int64_t c = 0; c < old_in; ++c) {
+                  m[to + row * config.d_in + c] = old_m[from + row * old_in + c];
+                  v[to + row * config.d_in + c] = old_v[from + row * old_in + c];
+                }
+            } else {
+              std::copy(old_m.begin() + from, old_m.begin() + from + n, m.begin() + to);
+              std::copy(old_v.begin() + from, old_v.begin() + from + n, v.begin() + to);
+            }
+            from += old_n;
+            to += n;
+          }
+          if (from != old_m.size())
+            throw Error(init_resume + ": its AdamW moments do not fit " + o.init_from);
+          optimiser.LoadState(m, v, r.state.value("adam_step", r.step));
+          say("AdamW moments and step from " + init_resume);
+        }
+      }
       norm = NormalisationOf(*init);
       ExtendNormalisationForMask(joints, data_options, &norm);
       if (static_cast<int>(norm.input_mean.size()) != config.d_in)
