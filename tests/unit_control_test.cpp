@@ -58,7 +58,7 @@ TEST(ControlMask, InputRowsByWhatIsKnown) {
   ExtendNormalisationForMask(joints, options, &norm);
   ASSERT_EQ(norm.input_mean.size(), 29u);
   EXPECT_EQ(norm.input_mean[27], 0.0);
-  EXPECT_EQ(norm.input_std[28], 1.0);
+  EXPECT_EQ(norm.input_std[28], static_cast<double>(static_cast<float>(1.0 / kMaskInputScale)));
   std::vector<double> raw(26, 5.0);  // (5 - 1) / 2 = 2 once normalised
   std::vector<float> row(29, -7.0f);
   auto expect = [&](RowKnown known, int given, std::vector<float> mask) {
@@ -66,9 +66,10 @@ TEST(ControlMask, InputRowsByWhatIsKnown) {
     for (int c = 0; c < 26; ++c) EXPECT_EQ(row[c], c < given ? 2.0f : 0.0f) << c;
     for (int m = 0; m < 3; ++m) EXPECT_EQ(row[26 + m], mask[m]) << m;
   };
-  expect(RowKnown::kAll, 26, {1, 1, 1});
-  expect(RowKnown::kKey, 13, {1, 1, 0});
-  expect(RowKnown::kRootOnly, 4, {1, 0, 0});
+  const float on = static_cast<float>(1.0 / norm.input_std[28]);  // about kMaskInputScale
+  expect(RowKnown::kAll, 26, {on, on, on});
+  expect(RowKnown::kKey, 13, {on, on, 0});
+  expect(RowKnown::kRootOnly, 4, {on, 0, 0});
   expect(RowKnown::kNone, 0, {0, 0, 0});
   // Without the mask a key is refused; the default layout has no mask key at all.
   DataOptions plain;

@@ -74,7 +74,9 @@ void ExtendNormalisationForMask(int joints, const DataOptions& options, Normalis
   const size_t values = InputValueCount(joints, options);
   if (norm->input_mean.size() != values || norm->input_std.size() != values) return;
   norm->input_mean.resize(values + kKnownMaskColumns, 0.0);
-  norm->input_std.resize(values + kKnownMaskColumns, 1.0);
+  // float32-rounded, as the model file holds it: training and inference see the same values.
+  norm->input_std.resize(values + kKnownMaskColumns,
+                         static_cast<double>(static_cast<float>(1.0 / kMaskInputScale)));
 }
 
 void WriteInputRow(const double* raw, RowKnown known, int joints, const Normalisation& norm,
@@ -105,10 +107,13 @@ void WriteInputRow(const double* raw, RowKnown known, int joints, const Normalis
     row[c] =
         c < given ? static_cast<float>((raw[c] - norm.input_mean[c]) / norm.input_std[c]) : 0.0f;
   if (!options.known_mask) return;
-  float* mask = row + values;
-  mask[kMaskRoot] = known != RowKnown::kNone ? 1.0f : 0.0f;
-  mask[kMaskPose] = known == RowKnown::kAll || known == RowKnown::kKey ? 1.0f : 0.0f;
-  mask[kMaskVelocity] = known == RowKnown::kAll ? 1.0f : 0.0f;
+  double flags[kKnownMaskColumns];
+  flags[kMaskRoot] = known != RowKnown::kNone ? 1.0 : 0.0;
+  flags[kMaskPose] = known == RowKnown::kAll || known == RowKnown::kKey ? 1.0 : 0.0;
+  flags[kMaskVelocity] = known == RowKnown::kAll ? 1.0 : 0.0;
+  for (int m = 0; m < kKnownMaskColumns; ++m)
+    row[values + m] =
+        static_cast<float>((flags[m] - norm.input_mean[values + m]) / norm.input_std[values + m]);
 }
 
 int OutputFeatureCount(int joints, const DataOptions& options) {

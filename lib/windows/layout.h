@@ -52,9 +52,14 @@ struct DataOptions {
   bool known_mask = false;
 };
 
-// The known-mask columns, appended after the pose and velocity values of an input row; raw 0/1
-// values (their normalisation statistics are mean 0, std 1, so they reach the model as is).
+// The known-mask columns, appended after the pose and velocity values of an input row: raw 0/1
+// flags whose normalisation statistics are mean 0, std 1 / kMaskInputScale, so the model sees
+// 0 or kMaskInputScale. Adam moves a weight by about lr per step whatever its input's scale, so
+// the scale is the learning-rate multiplier of the zero-initialised mask weights: at a
+// fine-tune's low learning rate they must grow fast enough to tell a given root path from a
+// missing one (docs/training.md).
 inline constexpr int kKnownMaskColumns = 3;
+inline constexpr double kMaskInputScale = 10.0;
 inline constexpr int kMaskRoot = 0;      // trajectory (x, z, cos, sin) of the pose given
 inline constexpr int kMaskPose = 1;      // the other pose values given
 inline constexpr int kMaskVelocity = 2;  // the velocity values given
@@ -112,7 +117,8 @@ struct Normalisation {
 // A feature std under this is stored as 1.
 inline constexpr double kMinStd = 1e-4;
 
-// Statistics of the input values extended by the known-mask columns (mean 0, std 1) when
+// Statistics of the input values extended by the known-mask columns (mean 0, std
+// 1 / kMaskInputScale) when
 // options.known_mask and they are not there yet (input_mean has InputValueCount entries).
 void ExtendNormalisationForMask(int joints, const DataOptions& options, Normalisation* norm);
 
