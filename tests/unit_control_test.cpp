@@ -10,6 +10,7 @@
 
 #include "dataio/features.h"
 #include "lib/eval/metrics.h"
+#include "lib/train/corpus.h"
 #include "lib/util/error.h"
 #include "lib/windows/contacts.h"
 #include "lib/windows/gaps.h"
@@ -192,6 +193,48 @@ TEST(ControlFootLock, PinsASlidingPlantedFoot) {
   for (int c = 0; c < locked.cols(); ++c) {
     EXPECT_EQ(locked(15, c), poses(15, c));
     EXPECT_EQ(locked(40, c), poses(40, c));
+  }
+}
+
+TEST(ControlTraining, WindowControlDraws) {
+  // A function of (seed, step): the same twice, another step differs.
+  const std::vector<WindowControl> a = DrawWindowControls(1, 100, 64, 20, 0.3, 0.3);
+  const std::vector<WindowControl> b = DrawWindowControls(1, 100, 64, 20, 0.3, 0.3);
+  ASSERT_EQ(a.size(), 64u);
+  for (size_t i = 0; i < a.size(); ++i) {
+    EXPECT_EQ(a[i].keys, b[i].keys);
+    EXPECT_EQ(a[i].root, b[i].root);
+  }
+  int keyed = 0, rooted = 0, windows = 0, key_counts[4] = {0, 0, 0, 0};
+  bool differs = false;
+  for (int step = 1; step <= 200; ++step) {
+    const std::vector<WindowControl> c = DrawWindowControls(7, step, 64, 5, 0.3, 0.2);
+    const std::vector<WindowControl> d = DrawWindowControls(7, step + 1000, 64, 5, 0.3, 0.2);
+    for (size_t i = 0; i < c.size(); ++i) {
+      ++windows;
+      differs |= c[i].keys != d[i].keys || c[i].root != d[i].root;
+      rooted += c[i].root;
+      if (c[i].keys.empty()) continue;
+      ++keyed;
+      ASSERT_LE(c[i].keys.size(), 3u);
+      ++key_counts[c[i].keys.size()];
+      for (size_t k = 0; k < c[i].keys.size(); ++k) {
+        EXPECT_GE(c[i].keys[k], 0);
+        EXPECT_LT(c[i].keys[k], 5);
+        if (k > 0) EXPECT_LT(c[i].keys[k - 1], c[i].keys[k]);  // sorted, distinct
+      }
+    }
+  }
+  EXPECT_TRUE(differs);
+  // 12,800 windows: the probabilities within 2 percentage points, 1-3 keys about equally often.
+  EXPECT_NEAR(static_cast<double>(keyed) / windows, 0.3, 0.02);
+  EXPECT_NEAR(static_cast<double>(rooted) / windows, 0.2, 0.02);
+  for (int n = 1; n <= 3; ++n)
+    EXPECT_NEAR(key_counts[n] / static_cast<double>(keyed), 1.0 / 3, 0.04);
+  // Probability 0: nothing given.
+  for (const WindowControl& c : DrawWindowControls(3, 5, 64, 30, 0.0, 0.0)) {
+    EXPECT_TRUE(c.keys.empty());
+    EXPECT_FALSE(c.root);
   }
 }
 
