@@ -146,7 +146,7 @@ TEST(CliControl, TinyControlModelFillsEvaluatesAndDraws) {
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const ModelFile file = LoadModelFile(model);
   EXPECT_EQ(file.meta.feature_layout.at("known_mask"), true);
-  EXPECT_EQ(file.meta.d_in, 18 * 22 + 8 + 3);
+  EXPECT_EQ(file.meta.d_in, 18 * 22 + 8 + 7);
 
   const std::string feat = kTmp + "example.feat";
   ASSERT_EQ(Bash("$SILK bvh2feat " + kExample + " -o " + feat).exit_code, 0);

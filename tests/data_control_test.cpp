@@ -134,7 +134,7 @@ TEST(ControlFineTune, StartsFromTheShippedFunctionThenTrainsWithKeys) {
   Train(o);
   const ModelFile start = LoadModelFile(o.out);
   EXPECT_EQ(start.meta.training_step, shipped.meta.training_step);
-  EXPECT_EQ(start.meta.d_in, shipped.meta.d_in + kKnownMaskColumns);
+  EXPECT_EQ(start.meta.d_in, shipped.meta.d_in + kControlColumns);
   EXPECT_EQ(start.meta.feature_layout.at("known_mask"), true);
   // The new columns of the input projection are zero, the old ones the shipped weights.
   const HostTensor& w_new = start.tensors.at("inp.weight");
@@ -222,8 +222,8 @@ TEST(ControlFineTune, ContinuesTheOptimiserOfTheRunItStartsFrom) {
   EXPECT_EQ(continued.state.at("adam_step"), 3);
   const std::vector<float>& m0 = base.tensors.at("adam.m").data;
   const std::vector<float>& m1 = continued.tensors.at("adam.m").data;
-  const int d_model = 64, old_in = 18 * 22 + 8, new_in = old_in + kKnownMaskColumns;
-  ASSERT_EQ(m1.size(), m0.size() + static_cast<size_t>(d_model) * kKnownMaskColumns);
+  const int d_model = 64, old_in = 18 * 22 + 8, new_in = old_in + kControlColumns;
+  ASSERT_EQ(m1.size(), m0.size() + static_cast<size_t>(d_model) * kControlColumns);
   // inp.weight is the first parameter: row by row, the old columns then three zeros.
   for (int r = 0; r < d_model; ++r)
     for (int c = 0; c < new_in; ++c)

@@ -48,30 +48,33 @@ TEST(ControlKeys, ParseAndValidate) {
 }
 
 TEST(ControlMask, InputRowsByWhatIsKnown) {
-  const int joints = 1;  // pose 13, input 26, + 3 mask columns
+  const int joints = 1;  // pose 13, input 26, + 3 mask + 4 given-root columns
   DataOptions options;
   options.known_mask = true;
   ASSERT_EQ(InputValueCount(joints, options), 26);
-  ASSERT_EQ(InputFeatureCount(joints, options), 29);
+  ASSERT_EQ(InputFeatureCount(joints, options), 33);
   Normalisation norm;
   norm.input_mean.assign(26, 1.0);
   norm.input_std.assign(26, 2.0);
   ExtendNormalisationForMask(joints, options, &norm);
-  ASSERT_EQ(norm.input_mean.size(), 29u);
+  ASSERT_EQ(norm.input_mean.size(), 33u);
   EXPECT_EQ(norm.input_mean[27], 0.0);
   EXPECT_EQ(norm.input_std[28], static_cast<double>(static_cast<float>(1.0 / kMaskInputScale)));
+  EXPECT_EQ(norm.input_mean[29], 1.0);  // the trajectory's statistics
+  EXPECT_EQ(norm.input_std[32], 2.0);
   std::vector<double> raw(26, 5.0);  // (5 - 1) / 2 = 2 once normalised
-  std::vector<float> row(29, -7.0f);
-  auto expect = [&](RowKnown known, int given, std::vector<float> mask) {
+  std::vector<float> row(33, -7.0f);
+  const float on = static_cast<float>(1.0 / norm.input_std[28]);  // about kMaskInputScale
+  auto expect = [&](RowKnown known, int given, std::vector<float> mask, float root) {
     WriteInputRow(raw.data(), known, joints, norm, options, row.data());
     for (int c = 0; c < 26; ++c) EXPECT_EQ(row[c], c < given ? 2.0f : 0.0f) << c;
     for (int m = 0; m < 3; ++m) EXPECT_EQ(row[26 + m], mask[m]) << m;
+    for (int c = 0; c < 4; ++c) EXPECT_EQ(row[29 + c], root) << c;
   };
-  const float on = static_cast<float>(1.0 / norm.input_std[28]);  // about kMaskInputScale
-  expect(RowKnown::kAll, 26, {on, on, on});
-  expect(RowKnown::kKey, 13, {on, on, 0});
-  expect(RowKnown::kRootOnly, 4, {on, 0, 0});
-  expect(RowKnown::kNone, 0, {0, 0, 0});
+  expect(RowKnown::kAll, 26, {on, on, on}, 0);
+  expect(RowKnown::kKey, 13, {on, on, 0}, 0);
+  expect(RowKnown::kRootOnly, 0, {on, 0, 0}, 2.0f);
+  expect(RowKnown::kNone, 0, {0, 0, 0}, 0);
   // Without the mask a key is refused; the default layout has no mask key at all.
   DataOptions plain;
   Normalisation plain_norm{std::vector<double>(26, 1.0), std::vector<double>(26, 2.0), {}, {}};
@@ -84,7 +87,7 @@ TEST(ControlMask, InputRowsByWhatIsKnown) {
   skeleton.joints[0].name = "Hips";
   skeleton.joints[0].parent = -1;
   EXPECT_FALSE(FeatureLayoutJson(skeleton, FeatureRig{}, plain).contains("known_mask"));
-  EXPECT_EQ(FeatureLayoutJson(skeleton, FeatureRig{}, options).at("d_in"), 29);
+  EXPECT_EQ(FeatureLayoutJson(skeleton, FeatureRig{}, options).at("d_in"), 33);
   options.fill = MissingFill::kSlerp;
   EXPECT_NE(ErrorOf([&] { CheckDataOptions(options); }).find("--fill zeros"), std::string::npos);
 }

@@ -66,7 +66,7 @@ int InputValueCount(int joints, const DataOptions& options) {
 }
 
 int InputFeatureCount(int joints, const DataOptions& options) {
-  return InputValueCount(joints, options) + (options.known_mask ? kKnownMaskColumns : 0);
+  return InputValueCount(joints, options) + (options.known_mask ? kControlColumns : 0);
 }
 
 void ExtendNormalisationForMask(int joints, const DataOptions& options, Normalisation* norm) {
@@ -77,6 +77,10 @@ void ExtendNormalisationForMask(int joints, const DataOptions& options, Normalis
   // float32-rounded, as the model file holds it: training and inference see the same values.
   norm->input_std.resize(values + kKnownMaskColumns,
                          static_cast<double>(static_cast<float>(1.0 / kMaskInputScale)));
+  for (int c = 0; c < kGivenRootColumns; ++c) {
+    norm->input_mean.push_back(norm->input_mean[c]);
+    norm->input_std.push_back(norm->input_std[c]);
+  }
 }
 
 void WriteInputRow(const double* raw, RowKnown known, int joints, const Normalisation& norm,
@@ -97,7 +101,7 @@ void WriteInputRow(const double* raw, RowKnown known, int joints, const Normalis
       given = pose_size;
       break;
     case RowKnown::kRootOnly:
-      given = 4;
+      given = 0;  // the path goes to the given-root columns
       break;
     case RowKnown::kNone:
       given = 0;
@@ -114,6 +118,13 @@ void WriteInputRow(const double* raw, RowKnown known, int joints, const Normalis
   for (int m = 0; m < kKnownMaskColumns; ++m)
     row[values + m] =
         static_cast<float>((flags[m] - norm.input_mean[values + m]) / norm.input_std[values + m]);
+  for (int c = 0; c < kGivenRootColumns; ++c) {
+    const int column = values + kKnownMaskColumns + c;
+    row[column] =
+        known == RowKnown::kRootOnly
+            ? static_cast<float>((raw[c] - norm.input_mean[column]) / norm.input_std[column])
+            : 0.0f;
+  }
 }
 
 int OutputFeatureCount(int joints, const DataOptions& options) {
@@ -143,7 +154,9 @@ nlohmann::json FeatureLayoutJson(const Skeleton& skeleton, const FeatureRig& rig
   // Only when on, so that the layout of a model without it stays what older files hold.
   if (options.known_mask) {
     layout["known_mask"] = true;
-    layout["known_mask_columns"] = {"root", "pose", "velocity"};
+    layout["known_mask_columns"] = {"root",          "pose",         "velocity",
+                                    "given_root_x",  "given_root_z", "given_root_cos",
+                                    "given_root_sin"};
   }
   return layout;
 }

@@ -60,6 +60,13 @@ struct DataOptions {
 // missing one (docs/training.md).
 inline constexpr int kKnownMaskColumns = 3;
 inline constexpr double kMaskInputScale = 10.0;
+// After the mask, the given root path of a RowKnown::kRootOnly row: its 4 trajectory values
+// (x, z, cos, sin) z-scored with the trajectory's statistics, in columns of their own (0 in
+// every other row). Not in the trajectory columns: there a missing row's 0 would mean "the
+// mean trajectory is given", and the copy a fine-tune learns for given paths leaked into
+// unconditioned gaps (docs/training.md). kControlColumns = all columns the mask adds.
+inline constexpr int kGivenRootColumns = 4;
+inline constexpr int kControlColumns = kKnownMaskColumns + kGivenRootColumns;
 inline constexpr int kMaskRoot = 0;      // trajectory (x, z, cos, sin) of the pose given
 inline constexpr int kMaskPose = 1;      // the other pose values given
 inline constexpr int kMaskVelocity = 2;  // the velocity values given
@@ -118,16 +125,17 @@ struct Normalisation {
 inline constexpr double kMinStd = 1e-4;
 
 // Statistics of the input values extended by the known-mask columns (mean 0, std
-// 1 / kMaskInputScale) when
+// 1 / kMaskInputScale) and the given-root columns (the trajectory's statistics) when
 // options.known_mask and they are not there yet (input_mean has InputValueCount entries).
 void ExtendNormalisationForMask(int joints, const DataOptions& options, Normalisation* norm);
 
 // One model input row (InputFeatureCount values, normalised) from `raw` (InputValueCount
 // unnormalised values; unused for RowKnown::kNone) for a row that holds `known`:
-//   kAll: every value z-scored; kKey: the pose z-scored, the velocity 0; kRootOnly: the 4
-//   trajectory values z-scored, the rest 0; kNone: all 0 (0 = the mean in normalised space, as
-//   the design's zero-filled missing frames). With options.known_mask the mask columns get
-//   1/0 for root, pose and velocity. Without it only kAll and kNone are allowed (throws).
+//   kAll: every value z-scored; kKey: the pose z-scored, the velocity 0; kRootOnly: all 0 but
+//   the given-root columns (the 4 trajectory values z-scored); kNone: all 0 (0 = the mean in
+//   normalised space, as the design's zero-filled missing frames). With options.known_mask the mask
+//   columns get 1/0 for root, pose and velocity. Without it only kAll and kNone are allowed
+//   (throws).
 void WriteInputRow(const double* raw, RowKnown known, int joints, const Normalisation& norm,
                    const DataOptions& options, float* row);
 
