@@ -169,7 +169,8 @@ struct Benchmark {
   BenchmarkStats stats;
   std::vector<BenchmarkWindow> windows;  // test windows, files sorted by name, then by start
   int context = kContextFrames;
-  ForwardAxis forward;  // the one used (detected or given)
+  ForwardAxis forward;    // the one used (detected or given)
+  std::vector<int> feet;  // foot joints of the test skeleton (FindFootJoints), for foot skate
 };
 
 // Loads each selected file once. Throws silk::Error if no train or no test file is found, if

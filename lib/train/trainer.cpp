@@ -143,6 +143,7 @@ class TrainingRun {
   void CreateModel();
   void Resume();
   void StartFresh();
+  void StartFromModelFile();
   // ---- Before the first step ----
   void OpenLog();
   void PlanMemory();
@@ -180,6 +181,12 @@ class TrainingRun {
   int window_length_ = 0;
   std::vector<WindowRef> train_windows_, validation_windows_;
   int joints_ = 0;
+  // The run's data options: o_.data_options with known_mask on for animator control (issue 18)
+  // or when the --init-from model has it.
+  DataOptions data_options_;
+  bool control_ = false;                 // --extra-keys or --known-root above 0
+  std::optional<ModelFile> init_;        // --init-from
+  std::vector<WindowControl> controls_;  // this step's known frames / root path, all windows
   ModelConfig config_;
   nlohmann::json training_options_, skeleton_json_, layout_json_;
 
@@ -227,6 +234,11 @@ class TrainingRun {
 void TrainingRun::SetUp() {
   namespace fs = std::filesystem;
   CheckOptions();
+  control_ = o_.extra_keys > 0 || o_.known_root > 0;
+  data_options_ = o_.data_options;
+  if (control_) data_options_.known_mask = true;
+  // Read before anything is written, so that a bad file is one error line and no output.
+  if (!o_.init_from.empty()) init_ = LoadModelFile(o_.init_from);
   // One run per output at a time (issue 15, D6): held until Train returns, by rank 0, the one
   // process of a job that writes the output (the other ranks would find it taken).
   if (lead_) {
@@ -260,6 +272,16 @@ void TrainingRun::CheckOptions() const {
     if (value < 1)
       throw Error(std::string(name) + " must be at least 1, not " + std::to_string(value));
   if (o_.validation_windows < 0) throw Error("--validation-windows must not be negative");
+  for (auto [name, value] : {std::pair<const char*, double>{"--extra-keys", o_.extra_keys},
+                             {"--known-root", o_.known_root}})
+    if (!(value >= 0.0 && value <= 1.0))
+      throw Error(std::string(name) + " is a probability: 0..1, not " + std::to_string(value));
+  if ((o_.extra_keys > 0 || o_.known_root > 0) && o_.data_options.fill != MissingFill::kZeros)
+    throw Error("--extra-keys / --known-root need --fill zeros");
+  if (!o_.init_from.empty() && o_.resume)
+    throw Error(
+        "--init-from starts a new run: it cannot go with --resume (the checkpoint has "
+        "the weights)");
 }
 
 void TrainingRun::LoadData() {
@@ -289,9 +311,33 @@ void TrainingRun::LoadData() {
 
   joints_ = corpus_.skeleton.joint_count();
   config_ = o_.sizes;
-  config_.d_in = InputFeatureCount(joints_, o_.data_options);
-  config_.d_out = OutputFeatureCount(joints_, o_.data_options);
-  config_.keypos = o_.data_options.keyframe_position;
+  if (init_) {
+    // The sizes are the file's; its feature switches must be this run's (except the mask,
+    // which a fine-tune may add).
+    const ModelConfig file_config = ConfigOf(init_->meta);
+    config_.preset = file_config.preset;
+    config_.d_model = file_config.d_model;
+    config_.layers = file_config.layers;
+    config_.heads = file_config.heads;
+    config_.d_ff = file_config.d_ff;
+    if (DataOptionsOf(init_->meta).known_mask) data_options_.known_mask = true;
+    auto strip = [](nlohmann::json layout) {
+      for (const char* key : {"known_mask", "known_mask_columns", "d_in"}) layout.erase(key);
+      return layout;
+    };
+    const nlohmann::json mine =
+        strip(FeatureLayoutJson(corpus_.skeleton, corpus_.rig, data_options_));
+    const nlohmann::json theirs = strip(init_->meta.feature_layout);
+    for (auto it = mine.begin(); it != mine.end(); ++it)
+      if (!theirs.contains(it.key()) || theirs.at(it.key()) != it.value())
+        throw Error("--init-from " + o_.init_from + ": the model's feature layout has " + it.key() +
+                    " = " + (theirs.contains(it.key()) ? theirs.at(it.key()).dump() : "(none)") +
+                    ", this run " + it.value().dump() + " (pass the switches it was trained with)");
+    CheckCompatible(init_->meta, SkeletonJson(corpus_.skeleton), init_->meta.feature_layout);
+  }
+  config_.d_in = InputFeatureCount(joints_, data_options_);
+  config_.d_out = OutputFeatureCount(joints_, data_options_);
+  config_.keypos = data_options_.keyframe_position;
   config_.Validate();
 
   global_batch_ = o_.batch * group_.size();
@@ -310,11 +356,19 @@ void TrainingRun::LoadData() {
                        {"files", files_.size()},
                        {"train_windows", train_windows_.size()},
                        {"validation_windows", validation_windows_.size()}};
+  if (control_) {
+    training_options_["extra_keys"] = o_.extra_keys;
+    training_options_["known_root"] = o_.known_root;
+  }
+  if (init_) {
+    training_options_["init_from"] = o_.init_from;
+    training_options_["init_from_step"] = init_->meta.training_step;
+  }
   nlohmann::json validation_names = nlohmann::json::array();
   for (int t : split_.validation) validation_names.push_back(corpus_.takes[t].name);
   training_options_["validation_takes"] = validation_names;
   skeleton_json_ = SkeletonJson(corpus_.skeleton);
-  layout_json_ = FeatureLayoutJson(corpus_.skeleton, corpus_.rig, o_.data_options);
+  layout_json_ = FeatureLayoutJson(corpus_.skeleton, corpus_.rig, data_options_);
 }
 
 void TrainingRun::CreateModel() {
@@ -339,8 +393,9 @@ void TrainingRun::Resume() {
   for (auto& [name, t] : checkpoint.model.tensors)
     if (name.rfind("norm.", 0) != 0) weights[name] = t;
   model_->ImportWeights(weights);
+  // A fine-tune (--init-from) counts AdamW's steps from 0 while `step` goes on from the file.
   optimiser_->LoadState(resume.tensors.at("adam.m").data, resume.tensors.at("adam.v").data,
-                        resume.step);
+                        s.value("adam_step", resume.step));
   // A checkpoint from before --max-missing existed was trained with the design's 30.
   const int resumed_max_missing = s.value("max_missing", kMaxMissing);
   if (resumed_max_missing == o_.data_options.max_missing) {
@@ -366,8 +421,12 @@ void TrainingRun::StartFresh() {
     throw Error(resume_path_ +
                 " exists: pass --resume to continue that run, or remove it to "
                 "start over");
+  if (init_) {
+    StartFromModelFile();  // every rank: the file's weights and statistics
+    return;
+  }
   if (!lead_) return;  // the others get these statistics from rank 0 (Prepare)
-  norm_ = ComputeNormalisation(corpus_, train_windows_, o_.data_options);
+  norm_ = ComputeNormalisation(corpus_, train_windows_, data_options_);
   // The model and resume files hold float32 statistics: train with exactly those, so that a
   // resumed run (and inference) normalises with the same numbers as this one.
   for (std::vector<double>* v :
@@ -375,10 +434,82 @@ void TrainingRun::StartFresh() {
     for (double& x : *v) x = static_cast<float>(x);
 }
 
+// --init-from: the file's weights (the input columns it lacks get zero weights, so step 0
+// computes the file's function), statistics and step; AdamW's moments too when MODEL.resume
+// lies next to it at the same step.
+void TrainingRun::StartFromModelFile() {
+  namespace fs = std::filesystem;
+  std::map<std::string, HostTensor> weights;
+  for (const auto& [name, t] : init_->tensors)
+    if (name.rfind("norm.", 0) != 0) weights[name] = t;
+  HostTensor& inp = weights.at("inp.weight");
+  const int64_t old_in = inp.shape.at(1);
+  if (old_in > config_.d_in)
+    throw Error("--init-from " + o_.init_from + ": its input has " + std::to_string(old_in) +
+                " columns, more than this run's " + std::to_string(config_.d_in));
+  if (old_in < config_.d_in) {
+    std::vector<float> padded(static_cast<size_t>(config_.d_model) * config_.d_in, 0.0f);
+    for (int r = 0; r < config_.d_model; ++r)
+      std::copy(inp.data.begin() + r * old_in, inp.data.begin() + (r + 1) * old_in,
+                padded.begin() + static_cast<size_t>(r) * config_.d_in);
+    inp = HostTensor({config_.d_model, config_.d_in}, std::move(padded));
+  }
+  model_->ImportWeights(weights);
+  // The run's AdamW moments when MODEL.resume lies next to it at the same step: the fine-tune
+  // then continues that optimiser (the new columns' moments start at zero) instead of a fresh
+  // one, whose first bias-corrected steps move every weight by about lr.
+  const std::string init_resume = ResumePathOf(o_.init_from);
+  if (fs::exists(init_resume)) {
+    const ResumeFile r = LoadResumeFile(init_resume);
+    if (r.step != init_->meta.training_step) {
+      Say(init_resume + " is at step " + std::to_string(r.step) + ", the model at " +
+          std::to_string(init_->meta.training_step) + ": AdamW starts afresh");
+    } else {
+      const std::vector<float>& old_m = r.tensors.at("adam.m").data;
+      const std::vector<float>& old_v = r.tensors.at("adam.v").data;
+      std::vector<float> m(static_cast<size_t>(optimiser_->parameter_count()), 0.0f);
+      std::vector<float> v(m.size(), 0.0f);
+      size_t from = 0, to = 0;
+      for (const SilkModel::Parameter& p : model_->parameters()) {
+        const size_t n = static_cast<size_t>(p.value.numel());
+        const bool input = p.name == "inp.weight";
+        const size_t old_n = input ? static_cast<size_t>(config_.d_model) * old_in : n;
+        if (from + old_n > old_m.size() || old_v.size() != old_m.size())
+          throw Error(init_resume + ": its AdamW moments do not fit " + o_.init_from);
+        if (input) {
+          for (int row = 0; row < config_.d_model; ++row)
+            for (int64_t c = 0; c < old_in; ++c) {
+              m[to + row * config_.d_in + c] = old_m[from + row * old_in + c];
+              v[to + row * config_.d_in + c] = old_v[from + row * old_in + c];
+            }
+        } else {
+          std::copy(old_m.begin() + from, old_m.begin() + from + n, m.begin() + to);
+          std::copy(old_v.begin() + from, old_v.begin() + from + n, v.begin() + to);
+        }
+        from += old_n;
+        to += n;
+      }
+      if (from != old_m.size())
+        throw Error(init_resume + ": its AdamW moments do not fit " + o_.init_from);
+      optimiser_->LoadState(m, v, r.state.value("adam_step", r.step));
+      Say("AdamW moments and step from " + init_resume);
+    }
+  }
+  norm_ = NormalisationOf(*init_);
+  ExtendNormalisationForMask(joints_, data_options_, &norm_);
+  if (static_cast<int>(norm_.input_mean.size()) != config_.d_in)
+    throw Error("--init-from " + o_.init_from + ": its input statistics have " +
+                std::to_string(norm_.input_mean.size()) + " values, this run needs " +
+                std::to_string(config_.d_in));
+  step_ = init_->meta.training_step;
+  Say("starting from " + o_.init_from + " (step " + std::to_string(step_) + ", " +
+      std::to_string(config_.d_in - old_in) + " new input columns at zero)");
+}
+
 // ---- Before the first step ----
 
 void TrainingRun::Prepare() {
-  if (!o_.resume) BroadcastNormalisation(group_, &norm_);
+  if (!o_.resume && !init_) BroadcastNormalisation(group_, &norm_);
   training_options_["batch"] = global_batch_;
   training_options_["shard"] = shard_;
   if (group_.distributed()) training_options_["ranks"] = group_.size();
@@ -475,7 +606,7 @@ void TrainingRun::MakeValidationBatches() {
     for (size_t begin = 0; begin + shard_ <= validation_windows_.size(); begin += shard_) {
       std::vector<WindowRef> part(validation_windows_.begin() + begin,
                                   validation_windows_.begin() + begin + shard_);
-      validation_batches_.push_back(MakeBatch(corpus_, part, missing, norm_, o_.data_options));
+      validation_batches_.push_back(MakeBatch(corpus_, part, missing, norm_, data_options_));
     }
   }
   if (!validation_windows_.empty() && validation_batches_.empty())
@@ -521,6 +652,11 @@ bool TrainingRun::TrainStep() {
   // Every rank draws the whole global batch (the same windows whatever the number of ranks)
   // and trains on its block of shards.
   const std::vector<WindowRef> windows = sampler_->Next(global_batch_);
+  // Known frames and root paths (animator control), drawn for the whole global batch from
+  // (seed, step), so they do not depend on the number of ranks either.
+  if (control_)
+    controls_ =
+        DrawWindowControls(o_.seed, step_, global_batch_, missing, o_.extra_keys, o_.known_root);
   bool stop;
   if (group_.distributed()) {
     stop = SumOverRanks(windows, missing);
@@ -562,8 +698,12 @@ void TrainingRun::SumShards(const std::vector<WindowRef>& windows, int missing, 
 // Forward and backward of global shard `shard` (windows [shard * shard_, ...) of the draw).
 void TrainingRun::RunShard(const std::vector<WindowRef>& windows, int missing, int shard) {
   const auto first = windows.begin() + int64_t{shard} * shard_;
+  std::vector<WindowControl> controls;
+  if (control_)
+    controls.assign(controls_.begin() + int64_t{shard} * shard_,
+                    controls_.begin() + int64_t{shard} * shard_ + shard_);
   const Batch batch = MakeBatch(corpus_, std::vector<WindowRef>(first, first + shard_), missing,
-                                norm_, o_.data_options);
+                                norm_, data_options_, control_ ? &controls : nullptr);
   const int64_t rows = int64_t{shard_} * batch.frames;
   Upload(*rt_, TensorOver(inputs_.buffer, 0, {rows, config_.d_in}), batch.inputs);
   Upload(*rt_, TensorOver(targets_.buffer, 0, {rows, config_.d_out}), batch.outputs);
@@ -739,6 +879,7 @@ void TrainingRun::WriteCheckpoint() {
                   {"sampler_index", position.index},
                   {"max_missing", o_.data_options.max_missing},
                   {"seed", o_.seed},
+                  {"adam_step", optimiser_->step()},
                   {"validation_loss", validation_loss_},
                   {"validation_position_error", validation_position_},
                   {"elapsed_seconds", elapsed_before_ + SecondsSince(start_)}};

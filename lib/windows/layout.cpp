@@ -20,6 +20,10 @@ void CheckDataOptions(const DataOptions& options) {
     throw Error("--max-missing must be in " + std::to_string(kMinMissing) + ".." +
                 std::to_string(kMaxMissingLimit) + ", not " + std::to_string(options.max_missing));
   }
+  if (options.known_mask && options.fill != MissingFill::kZeros) {
+    throw Error("known-mask inputs (keys, a given root path) need --fill zeros, not --fill " +
+                ToString(options.fill));
+  }
 }
 
 PoseSpace ParsePoseSpace(const std::string& text) {
@@ -57,8 +61,70 @@ std::string ToString(VelocityMode value) {
 
 std::string ToString(MissingFill value) { return value == MissingFill::kZeros ? "zeros" : "slerp"; }
 
-int InputFeatureCount(int joints, const DataOptions& options) {
+int InputValueCount(int joints, const DataOptions& options) {
   return options.velocity == VelocityMode::kNone ? PoseSize(joints) : InputSize(joints);
+}
+
+int InputFeatureCount(int joints, const DataOptions& options) {
+  return InputValueCount(joints, options) + (options.known_mask ? kControlColumns : 0);
+}
+
+void ExtendNormalisationForMask(int joints, const DataOptions& options, Normalisation* norm) {
+  if (!options.known_mask) return;
+  const size_t values = InputValueCount(joints, options);
+  if (norm->input_mean.size() != values || norm->input_std.size() != values) return;
+  norm->input_mean.resize(values + kKnownMaskColumns, 0.0);
+  // float32-rounded, as the model file holds it: training and inference see the same values.
+  norm->input_std.resize(values + kKnownMaskColumns,
+                         static_cast<double>(static_cast<float>(1.0 / kMaskInputScale)));
+  for (int c = 0; c < kGivenRootColumns; ++c) {
+    norm->input_mean.push_back(norm->input_mean[c]);
+    norm->input_std.push_back(norm->input_std[c]);
+  }
+}
+
+void WriteInputRow(const double* raw, RowKnown known, int joints, const Normalisation& norm,
+                   const DataOptions& options, float* row) {
+  const int values = InputValueCount(joints, options);
+  const int pose_size = PoseSize(joints);
+  if (!options.known_mask && known != RowKnown::kAll && known != RowKnown::kNone)
+    throw Error(
+        "this model has no known-mask inputs: it cannot take keys inside a gap or a "
+        "given root path (fine-tune it with silk train --init-from ... --extra-keys P "
+        "--known-root P)");
+  int given = 0;  // values [0, given) are z-scored, the rest stay 0
+  switch (known) {
+    case RowKnown::kAll:
+      given = values;
+      break;
+    case RowKnown::kKey:
+      given = pose_size;
+      break;
+    case RowKnown::kRootOnly:
+      given = 0;  // the path goes to the given-root columns
+      break;
+    case RowKnown::kNone:
+      given = 0;
+      break;
+  }
+  for (int c = 0; c < values; ++c)
+    row[c] =
+        c < given ? static_cast<float>((raw[c] - norm.input_mean[c]) / norm.input_std[c]) : 0.0f;
+  if (!options.known_mask) return;
+  double flags[kKnownMaskColumns];
+  flags[kMaskRoot] = known != RowKnown::kNone ? 1.0 : 0.0;
+  flags[kMaskPose] = known == RowKnown::kAll || known == RowKnown::kKey ? 1.0 : 0.0;
+  flags[kMaskVelocity] = known == RowKnown::kAll ? 1.0 : 0.0;
+  for (int m = 0; m < kKnownMaskColumns; ++m)
+    row[values + m] =
+        static_cast<float>((flags[m] - norm.input_mean[values + m]) / norm.input_std[values + m]);
+  for (int c = 0; c < kGivenRootColumns; ++c) {
+    const int column = values + kKnownMaskColumns + c;
+    row[column] =
+        known == RowKnown::kRootOnly
+            ? static_cast<float>((raw[c] - norm.input_mean[column]) / norm.input_std[column])
+            : 0.0f;
+  }
 }
 
 int OutputFeatureCount(int joints, const DataOptions& options) {
@@ -74,16 +140,25 @@ nlohmann::json SkeletonJson(const Skeleton& skeleton) {
 nlohmann::json FeatureLayoutJson(const Skeleton& skeleton, const FeatureRig& rig,
                                  const DataOptions& options) {
   const int joints = skeleton.joint_count();
-  return {{"pelvis", rig.pelvis},
-          {"pelvis_name", rig.pelvis >= 0 && rig.pelvis < joints ? skeleton.joints[rig.pelvis].name
-                                                                 : std::string()},
-          {"forward_axis", FormatForwardAxis(rig.forward)},
-          {"pose_space", ToString(options.pose_space)},
-          {"velocity", ToString(options.velocity)},
-          {"fill", ToString(options.fill)},
-          {"keypos", options.keyframe_position},
-          {"d_in", InputFeatureCount(joints, options)},
-          {"d_out", OutputFeatureCount(joints, options)}};
+  nlohmann::json layout = {
+      {"pelvis", rig.pelvis},
+      {"pelvis_name",
+       rig.pelvis >= 0 && rig.pelvis < joints ? skeleton.joints[rig.pelvis].name : std::string()},
+      {"forward_axis", FormatForwardAxis(rig.forward)},
+      {"pose_space", ToString(options.pose_space)},
+      {"velocity", ToString(options.velocity)},
+      {"fill", ToString(options.fill)},
+      {"keypos", options.keyframe_position},
+      {"d_in", InputFeatureCount(joints, options)},
+      {"d_out", OutputFeatureCount(joints, options)}};
+  // Only when on, so that the layout of a model without it stays what older files hold.
+  if (options.known_mask) {
+    layout["known_mask"] = true;
+    layout["known_mask_columns"] = {"root",          "pose",         "velocity",
+                                    "given_root_x",  "given_root_z", "given_root_cos",
+                                    "given_root_sin"};
+  }
+  return layout;
 }
 
 std::vector<int> JointParents(const Skeleton& skeleton) {
@@ -135,7 +210,7 @@ std::vector<double> SlerpMissingInputs(const double* start_pose, const double* t
                                        const DataOptions& options) {
   const int joints = static_cast<int>(parents.size());
   const int pose_size = PoseSize(joints);
-  const int d_in = InputFeatureCount(joints, options);
+  const int d_in = InputValueCount(joints, options);
   const PoseMatrix poses = InterpolatePoses(start_pose, target_pose, joints, missing);
   std::vector<double> rows(static_cast<size_t>(missing) * d_in, 0.0);
   for (int m = 0; m < missing; ++m) {
