@@ -18,6 +18,7 @@
 #include "lib/eval/methods.h"
 #include "lib/eval/metrics.h"
 #include "lib/util/error.h"
+#include "lib/util/text.h"
 
 namespace silk::cli {
 
@@ -27,11 +28,7 @@ namespace po = boost::program_options;
 
 std::vector<int> ParseLengths(const std::string& text, int max_length) {
   std::vector<int> lengths;
-  size_t begin = 0;
-  while (begin <= text.size()) {
-    size_t comma = text.find(',', begin);
-    if (comma == std::string::npos) comma = text.size();
-    const std::string part = text.substr(begin, comma - begin);
+  for (const std::string& part : SplitCommas(text)) {
     size_t used = 0;
     int n = 0;
     try {
@@ -44,7 +41,6 @@ std::vector<int> ParseLengths(const std::string& text, int max_length) {
                   std::to_string(max_length));
     }
     lengths.push_back(n);
-    begin = comma + 1;
   }
   return lengths;
 }

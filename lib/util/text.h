@@ -3,12 +3,15 @@
 // Small text helpers every layer uses (ASCII only: names, paths, option words).
 
 #include <string>
+#include <vector>
 
 namespace silk {
 
 std::string Lower(std::string text);        // ASCII lower case
 std::string Trim(const std::string& text);  // without leading/trailing " \t\r\n"
 bool EndsWith(const std::string& text, const std::string& suffix);  // case-sensitive
+// The parts of `text` between commas, empty ones included ("a,,b" -> a, "", b; "" -> one "").
+std::vector<std::string> SplitCommas(const std::string& text);
 // The full path of an executable `program` found on $PATH (an empty entry = "."), or "".
 std::string FindOnPath(const std::string& program);
 

@@ -5,6 +5,7 @@
 
 #include "dataio/ik.h"
 #include "lib/util/error.h"
+#include "lib/util/text.h"
 
 namespace silk {
 
@@ -17,12 +18,7 @@ std::vector<int> FindFootJoints(const Skeleton& skeleton) {
 
 std::vector<int> ParseFootJoints(const Skeleton& skeleton, const std::string& names) {
   std::vector<int> feet;
-  size_t begin = 0;
-  while (begin <= names.size()) {
-    size_t end = names.find(',', begin);
-    if (end == std::string::npos) end = names.size();
-    const std::string name = names.substr(begin, end - begin);
-    begin = end + 1;
+  for (const std::string& name : SplitCommas(names)) {
     if (name.empty()) continue;
     int found = -1;
     for (int j = 0; j < skeleton.joint_count(); ++j)

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "lib/util/error.h"
+#include "lib/util/text.h"
 
 namespace silk {
 
@@ -41,11 +42,7 @@ int SubjectOfFileName(const std::string& file_name) {
 
 std::vector<int> ParseSubjectList(const std::string& text) {
   std::set<int> subjects;
-  size_t begin = 0;
-  while (begin <= text.size()) {
-    size_t comma = text.find(',', begin);
-    if (comma == std::string::npos) comma = text.size();
-    const std::string part = text.substr(begin, comma - begin);
+  for (const std::string& part : SplitCommas(text)) {
     const size_t dash = part.find('-');
     const std::string what = "subject list '" + text + "'";
     if (dash == std::string::npos) {
@@ -56,7 +53,6 @@ std::vector<int> ParseSubjectList(const std::string& text) {
       if (hi < lo) throw Error(what + ": range '" + part + "' is empty");
       for (int s = lo; s <= hi; ++s) subjects.insert(s);
     }
-    begin = comma + 1;
   }
   return std::vector<int>(subjects.begin(), subjects.end());
 }
