@@ -32,13 +32,7 @@ TEST(CliVersion, VersionPrintsTheVersionAndTheCommit) {
 
 ModelFile SmallModel() {
   ModelFile model;
-  model.meta.config.preset = "tiny";
-  model.meta.config.d_model = 4;
-  model.meta.config.layers = 1;
-  model.meta.config.heads = 2;
-  model.meta.config.d_ff = 8;
-  model.meta.config.d_in = 3;
-  model.meta.config.d_out = 2;
+  model.meta.config = test::SmallModelSizes();
   model.meta.skeleton = {{"joints", nlohmann::json::array({{{"name", "Hips"}, {"parent", -1}}})}};
   model.tensors[kNormInputMean] = HostTensor({3}, {1.f, 2.f, 3.f});
   model.tensors[kNormInputStd] = HostTensor({3}, {1.f, 1.f, 0.5f});

@@ -20,13 +20,7 @@ namespace fs = std::filesystem;
 // A small model file whose tensors depend on `step`.
 ModelFile Model(int step) {
   ModelFile file;
-  file.meta.config.preset = "custom";
-  file.meta.config.d_model = 4;
-  file.meta.config.layers = 1;
-  file.meta.config.heads = 1;
-  file.meta.config.d_ff = 8;
-  file.meta.config.d_in = 3;
-  file.meta.config.d_out = 2;
+  file.meta.config = test::SmallModelSizes();
   file.meta.training_step = step;
   file.tensors["inp.weight"] = HostTensor({4, 3}, std::vector<float>(12, 0.5f + step));
   for (const char* name : {kNormInputMean, kNormInputStd})

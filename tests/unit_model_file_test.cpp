@@ -28,13 +28,7 @@ json TwoJointSkeleton() {
 
 ModelFile SampleModel() {
   ModelFile model;
-  model.meta.config.preset = "tiny";
-  model.meta.config.d_model = 4;
-  model.meta.config.layers = 1;
-  model.meta.config.heads = 2;
-  model.meta.config.d_ff = 8;
-  model.meta.config.d_in = 3;
-  model.meta.config.d_out = 2;
+  model.meta.config = test::SmallModelSizes();
   model.meta.skeleton = TwoJointSkeleton();
   model.meta.feature_layout = {{"pelvis", 0}, {"forward_axis", 2}, {"velocity", "input"}};
   model.meta.training_step = 12345;

@@ -39,13 +39,7 @@ TEST(BuildInfo, VersionIsTheProjectVersionAndTheCommitIsAHashOrUnknown) {
 
 ModelFile SmallModel() {
   ModelFile model;
-  model.meta.config.preset = "tiny";
-  model.meta.config.d_model = 4;
-  model.meta.config.layers = 1;
-  model.meta.config.heads = 2;
-  model.meta.config.d_ff = 8;
-  model.meta.config.d_in = 3;
-  model.meta.config.d_out = 2;
+  model.meta.config = test::SmallModelSizes();
   model.meta.skeleton = {{"joints", nlohmann::json::array()}};
   model.meta.feature_layout = {{"pelvis", 0}};
   model.meta.silk_version = "9.9.9";  // ignored: the writer records the running build

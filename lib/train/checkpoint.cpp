@@ -1,11 +1,10 @@
 #include "lib/train/checkpoint.h"
 
-#include <cinttypes>
-#include <cstdio>
 #include <filesystem>
 #include <system_error>
 
 #include "lib/util/error.h"
+#include "lib/util/text.h"
 
 namespace silk {
 
@@ -13,14 +12,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string Hex(uint64_t value) {
-  char text[17];
-  std::snprintf(text, sizeof text, "%016" PRIx64, value);
-  return text;
-}
-
 bool IsModelTensor(const std::string& name) {
-  return name.rfind("adam.", 0) != 0;  // weights.* of version 1 are renamed before the check
+  return name.rfind("adam.", 0) != 0;  // a resume file holds the optimiser state only
 }
 
 }  // namespace
@@ -42,7 +35,7 @@ void SaveCheckpoint(const std::string& model_path, const ModelFile& model, Resum
   for (const auto& [name, tensor] : resume.tensors)
     if (IsModelTensor(name))
       throw Error("internal: resume state holds the model tensor '" + name + "'");
-  resume.state["model_checksum"] = Hex(TensorsChecksum(model.tensors));
+  resume.state["model_checksum"] = Hex64(TensorsChecksum(model.tensors));
   const std::string next = NextModelPathOf(model_path);
   SaveModelFile(next, model);
   SaveResumeFile(ResumePathOf(model_path), resume);
@@ -76,7 +69,7 @@ Checkpoint LoadCheckpoint(const std::string& model_path) {
   const std::string next = NextModelPathOf(model_path);
   if (fs::exists(model_path)) {
     checkpoint.model = LoadModelFile(model_path);
-    if (Hex(TensorsChecksum(checkpoint.model.tensors)) == wanted) {
+    if (Hex64(TensorsChecksum(checkpoint.model.tensors)) == wanted) {
       std::error_code ignored;
       fs::remove(next, ignored);  // a checkpoint that died before its resume file was written
       return checkpoint;
@@ -84,7 +77,7 @@ Checkpoint LoadCheckpoint(const std::string& model_path) {
   }
   if (fs::exists(next)) {
     ModelFile pending = LoadModelFile(next);
-    if (Hex(TensorsChecksum(pending.tensors)) == wanted) {
+    if (Hex64(TensorsChecksum(pending.tensors)) == wanted) {
       // Killed between the resume file and the rename: finish the checkpoint.
       std::error_code error;
       fs::rename(next, model_path, error);

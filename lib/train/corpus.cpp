@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <chrono>
-#include <cinttypes>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -12,8 +11,10 @@
 #include "dataio/bvh.h"
 #include "dataio/feature_stream.h"
 #include "dataio/rotation.h"
+#include "lib/model/model_file.h"  // Fnv1a64
 #include "lib/util/atomic_file.h"
 #include "lib/util/error.h"
+#include "lib/util/text.h"
 #include "lib/windows/gaps.h"
 
 namespace silk {
@@ -25,21 +26,6 @@ using nlohmann::json;
 
 // Bump when the cached content or its meaning changes: old entries are then ignored.
 constexpr const char* kCacheVersion = "silk-training-cache 1";
-
-uint64_t HashBytes(const void* data, size_t size, uint64_t hash = 0xcbf29ce484222325ULL) {
-  const auto* bytes = static_cast<const unsigned char*>(data);
-  for (size_t i = 0; i < size; ++i) {
-    hash ^= bytes[i];
-    hash *= 0x100000001b3ULL;  // FNV-1a 64
-  }
-  return hash;
-}
-
-std::string Hex(uint64_t value) {
-  char text[17];
-  std::snprintf(text, sizeof text, "%016" PRIx64, value);
-  return text;
-}
 
 std::string FileStem(const std::string& path) {
   std::string name = fs::path(path).filename().string();
@@ -156,11 +142,12 @@ TrainingCorpus LoadTrainingCorpus(const std::vector<std::string>& bvh_files,
   for (const std::string& path : bvh_files) {
     const std::string bytes = ReadWholeFile(path);
     const std::string name = FileStem(path);
-    uint64_t key = HashBytes(bytes.data(), bytes.size());
-    key = HashBytes(options_key.data(), options_key.size(), key);
+    uint64_t key = Fnv1a64(bytes.data(), bytes.size());
+    key = Fnv1a64(options_key.data(), options_key.size(), key);
     const std::string cache_path =
-        cache_dir.empty() ? std::string()
-                          : (fs::path(cache_dir) / (name + "." + Hex(key) + ".silkfeat")).string();
+        cache_dir.empty()
+            ? std::string()
+            : (fs::path(cache_dir) / (name + "." + Hex64(key) + ".silkfeat")).string();
 
     FeatureClip clip;
     bool cached = false;

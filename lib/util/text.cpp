@@ -3,6 +3,8 @@
 #include <unistd.h>
 
 #include <cctype>
+#include <cinttypes>
+#include <cstdio>
 #include <cstdlib>
 
 namespace silk {
@@ -34,6 +36,12 @@ std::vector<std::string> SplitCommas(const std::string& text) {
     begin = end + 1;
   }
   return parts;
+}
+
+std::string Hex64(uint64_t value) {
+  char text[17];
+  std::snprintf(text, sizeof text, "%016" PRIx64, value);
+  return text;
 }
 
 std::string FindOnPath(const std::string& program) {

@@ -2,6 +2,7 @@
 
 // Small text helpers every layer uses (ASCII only: names, paths, option words).
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -12,6 +13,7 @@ std::string Trim(const std::string& text);  // without leading/trailing " \t\r\n
 bool EndsWith(const std::string& text, const std::string& suffix);  // case-sensitive
 // The parts of `text` between commas, empty ones included ("a,,b" -> a, "", b; "" -> one "").
 std::vector<std::string> SplitCommas(const std::string& text);
+std::string Hex64(uint64_t value);  // 16 lower-case hex digits
 // The full path of an executable `program` found on $PATH (an empty entry = "."), or "".
 std::string FindOnPath(const std::string& program);
 
