@@ -1,4 +1,5 @@
-// LayerNorm over the last dimension: y = (x - mean) * rstd * gain + bias, rstd = 1/sqrt(var + LAYERNORM_EPS)
+// LayerNorm over the last dimension: y = (x - mean) * rstd * gain + bias,
+// rstd = 1/sqrt(var + LAYERNORM_EPS)
 // with the biased variance (as torch.nn.LayerNorm).
 //
 // Two layouts (lib/compute/row_layout.h), the same arguments:
