@@ -208,6 +208,10 @@ class HierarchyParser {
     }
     if (name_line.empty()) lexer_.Fail(keyword_line, "joint without a name");
     const std::string name(name_line);
+    // E.g. "ROOT Hips{{": the one brace is taken, the name "Hips{" could not be written back.
+    if (const char* problem = JointNameProblem(name)) {
+      lexer_.Fail(keyword_line, "joint name '" + Printable(name) + "' " + problem);
+    }
     if (!names_.insert(name).second) {
       lexer_.Fail(keyword_line, "duplicated joint name '" + name + "'");
     }

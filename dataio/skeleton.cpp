@@ -22,8 +22,11 @@ bool IsNameSpace(char c) {
   return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f' || c == '\n';
 }
 
-// Why the BVH reader could not read `name` back as the same joint name, or nullptr.
-const char* NameProblem(const std::string& name) {
+}  // namespace
+
+bool FitsFloat32(double value) { return std::isfinite(value) && std::fabs(value) <= FLT_MAX; }
+
+const char* JointNameProblem(const std::string& name) {
   if (name.empty()) return "is empty";
   if (name.find('\n') != std::string::npos) return "contains a newline";
   if (IsNameSpace(name.front()) || IsNameSpace(name.back())) {
@@ -33,10 +36,6 @@ const char* NameProblem(const std::string& name) {
   return nullptr;
 }
 
-}  // namespace
-
-bool FitsFloat32(double value) { return std::isfinite(value) && std::fabs(value) <= FLT_MAX; }
-
 void ValidateSkeleton(const Skeleton& skeleton, const std::string& where) {
   if (skeleton.joints.empty()) throw Error(where + ": the skeleton has no joints");
   std::vector<int> depth(skeleton.joints.size(), 0);
@@ -45,7 +44,7 @@ void ValidateSkeleton(const Skeleton& skeleton, const std::string& where) {
     const Joint& joint = skeleton.joints[j];
     const std::string at =
         where + ": joint " + std::to_string(j) + " '" + Printable(joint.name) + "'";
-    if (const char* problem = NameProblem(joint.name)) throw Error(at + ": the name " + problem);
+    if (const char* problem = JointNameProblem(joint.name)) throw Error(at + ": the name " + problem);
     if (!names.insert(joint.name).second) throw Error(at + ": the name is used twice");
     if (joint.parent < -1 || joint.parent >= j) {
       throw Error(at + " has parent " + std::to_string(joint.parent) +

@@ -62,6 +62,10 @@ struct Motion {
 // repeated, axes 0..2; offsets finite and within float32. The feature-stream reader and both
 // writers call it, so that whatever silk writes, silk reads back.
 void ValidateSkeleton(const Skeleton& skeleton, const std::string& where);
+// Why the BVH reader could not read `name` back as the same joint name ("is empty", "contains
+// a newline", "starts or ends with whitespace", "ends in '{'"), or nullptr: the one rule for
+// joint names, applied by ValidateSkeleton and by the BVH reader to the names it reads.
+const char* JointNameProblem(const std::string& name);
 // Throws silk::Error("WHERE: joint I name '...' is not valid UTF-8 ...") for a name that a
 // feature stream or model file (JSON) cannot store; the BVH reader itself accepts any bytes.
 void CheckUtf8Names(const Skeleton& skeleton, const std::string& where);

@@ -292,6 +292,10 @@ std::vector<BadCase> BadCases() {
       {"no ROOT", "HIERARCHY\nMOTION\nFrames: 1\n", 2, "MOTION before any ROOT"},
       {"unknown keyword", Replace(s, "\tJOINT Spine", "\tJOINTS Spine"), 6, "unexpected 'JOINTS'"},
       {"no name", Replace(s, "JOINT Head", "JOINT"), 10, "without a name"},
+      // Found by fuzz_bvh (tests/fuzz/corpus/bvh/name_ends_in_brace.bvh): the reader took one
+      // brace and kept a name that ValidateSkeleton, and so every writer, refuses.
+      {"name ending in a brace", Replace(s, "JOINT Head\n\t\t{", "JOINT Head{{"), 10,
+       "joint name 'Head{' ends in '{'"},
       {"no OFFSET", Replace(s, "\t\t\tOFFSET 0 5 0\n", ""), 17, "no OFFSET"},
       {"bad End Site", Replace(s, "\t\t\t\tOFFSET 0 2 0", "\t\t\t\tCHANNELS 0"), 16,
        "expected OFFSET in End Site"},
