@@ -37,6 +37,11 @@ foreach(src IN LISTS SILK_TEST_SOURCES)
     message(FATAL_ERROR "tests/${name}.cpp: unknown tier '${tier}' (unit_, cl_, data_, cli_)")
   endif()
   add_executable(${name} ${src} ${CMAKE_CURRENT_SOURCE_DIR}/test_environment.cpp)
+  if(SILK_SANITIZE)
+    # The test programs themselves need no optimisation; the libraries they test keep the
+    # preset's -O1. Measured: -O0 halves a test file's compile time under the sanitizers.
+    target_compile_options(${name} PRIVATE -O0)
+  endif()
   target_link_libraries(${name} PRIVATE silk_eval silk_render silk_fill silk_train silk_model silk_compute silk_windows silk_dataio silk_util GTest::gtest GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE
     SILK_SHARED_DATA="${SILK_SHARED_DATA}"
@@ -100,8 +105,9 @@ set_tests_properties(Package.InstalledTreeBuildsAndRunsAConsumer PROPERTIES
   TIMEOUT 600
   ENVIRONMENT "POCL_CACHE_DIR=${SILK_POCL_CACHE};SILK_KERNEL_CACHE=${SILK_KERNEL_CACHE};SILK_DEVICE=")
 # Under the sanitizers, cli_mpi_test's ranks run without leak detection (Open MPI's own leaks,
-# tests/test_environment.cpp).
-if(TARGET cli_mpi_test AND SILK_SANITIZE)
+# tests/test_environment.cpp). Also in release builds: the sanitizer run of the cli tier runs
+# the release test binaries against build-asan's silk (scripts/test-sanitize).
+if(TARGET cli_mpi_test)
   target_compile_definitions(cli_mpi_test PRIVATE SILK_TEST_NO_LEAK_CHECK)
 endif()
 # mpirun for cli_mpi_test (skipped when silk is built without MPI).

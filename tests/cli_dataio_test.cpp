@@ -14,13 +14,14 @@
 #include "dataio/bvh.h"
 #include "dataio/fk.h"
 #include "lib/util/atomic_file.h"
+#include "tests/cli_harness.h"
 
 namespace silk {
 namespace {
 
 namespace fs = std::filesystem;
 
-const std::string kSilk = SILK_EXECUTABLE;
+const std::string kSilk = test::SilkExecutable();  // $SILK_UNDER_TEST or this build's
 const fs::path kTmp = fs::path(SILK_TEST_TMP) / "cli_dataio";
 const fs::path kData = SILK_SHARED_DATA;
 

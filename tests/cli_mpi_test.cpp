@@ -24,6 +24,7 @@
 #include "lib/model/model_file.h"
 #include "lib/render/svg_plot.h"
 #include "lib/util/atomic_file.h"
+#include "tests/cli_harness.h"
 
 namespace silk {
 namespace {
@@ -35,7 +36,7 @@ const std::string kMpirun = SILK_MPIRUN;
 #else
 const std::string kMpirun;
 #endif
-const std::string kSilk = SILK_EXECUTABLE;
+const std::string kSilk = test::SilkExecutable();  // $SILK_UNDER_TEST or this build's
 const std::string kLafan = std::string(SILK_SHARED_DATA) + "/lafan1/";
 const std::string kTmp = std::string(SILK_TEST_TMP) + "/cli_mpi/";
 const std::string kCache = kTmp + "shared.cache";

@@ -21,13 +21,14 @@
 #include "lib/model/model_file.h"
 #include "lib/render/svg_plot.h"
 #include "lib/util/atomic_file.h"
+#include "tests/cli_harness.h"
 
 namespace silk {
 namespace {
 
 namespace fs = std::filesystem;
 
-const std::string kSilk = SILK_EXECUTABLE;
+const std::string kSilk = test::SilkExecutable();  // $SILK_UNDER_TEST or this build's
 const std::string kLafan = std::string(SILK_SHARED_DATA) + "/lafan1/";
 const std::string kWalk = kLafan + "walk4_subject1.bvh";
 const std::string kDance = kLafan + "dance1_subject1.bvh";
