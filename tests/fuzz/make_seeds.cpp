@@ -65,8 +65,15 @@ int main(int argc, char** argv) {
     fs::create_directories(corpus / "resume_file");  // not in git: no resume file is committed
     silk::SaveResumeFile((corpus / "resume_file" / "tiny.resume").string(), resume);
 
+    // The feature-stream seeds: one per BVH seed the reader accepts (the BVH corpus also keeps
+    // fixed findings, which the reader now refuses).
     for (const auto& entry : fs::directory_iterator(corpus / "bvh")) {
-      const silk::Motion motion = silk::ReadBvhFile(entry.path().string());
+      silk::Motion motion;
+      try {
+        motion = silk::ReadBvhFile(entry.path().string());
+      } catch (const silk::Error&) {
+        continue;
+      }
       silk::FeatureClip clip;
       clip.header.skeleton = motion.skeleton;
       clip.header.frame_time = motion.frame_time;
