@@ -83,15 +83,34 @@ __kernel void gemm_block(int m, int n, int k, float alpha, float beta, __global 
   if (i0 >= m || j0 >= n) return;
   __global const float* A = a + a_off + b * a_b + (long)block * a_p;
   __global const float* B = bm + b_off + b * b_b + (long)panel * b_p;
-  const int last = m - 1 - i0;
-  __global const float* row[MR];
   float16 acc[MR][NV];
 #pragma unroll
   for (int r = 0; r < MR; ++r) {
-    row[r] = A + (long)min(r, last) * a_i;
 #pragma unroll
     for (int v = 0; v < NV; ++v) acc[r][v] = 0.0f;
   }
+#ifdef PACKED_A
+  // A packed in MR-row panels (a_i = 1, a_k = MR; rows past m are zero): one pointer and
+  // constant offsets, so every A scalar is a broadcast load folded into its FMA's operands
+  // instead of MR row pointers that spill out of the integer registers.
+  for (int kk = 0; kk < k; ++kk) {
+    float16 bv[NV];
+#pragma unroll
+    for (int v = 0; v < NV; ++v) bv[v] = vload16(v, B);
+    B += b_k;
+#pragma unroll
+    for (int r = 0; r < MR; ++r) {
+      const float16 av = A[r];
+#pragma unroll
+      for (int v = 0; v < NV; ++v) acc[r][v] = fma(av, bv[v], acc[r][v]);
+    }
+    A += MR;
+  }
+#else
+  const int last = m - 1 - i0;
+  __global const float* row[MR];
+#pragma unroll
+  for (int r = 0; r < MR; ++r) row[r] = A + (long)min(r, last) * a_i;
   for (int kk = 0; kk < k; ++kk) {
     float16 bv[NV];
 #pragma unroll
@@ -105,6 +124,7 @@ __kernel void gemm_block(int m, int n, int k, float alpha, float beta, __global 
       for (int v = 0; v < NV; ++v) acc[r][v] = fma(av, bv[v], acc[r][v]);
     }
   }
+#endif
   __global float* C = c + c_off + b * c_b + (long)i0 * ldc + j0;
   const int rows = min(MR, m - i0), cols = min(NR, n - j0);
 #pragma unroll

@@ -25,6 +25,8 @@ constexpr int kMr = 12;
 constexpr int kNv = 2;
 constexpr int kNr = 16 * kNv;
 const char kDefines[] = "#define MR 12\n#define NV 2\n";
+// The block kernel for a packed op(A): one A pointer with constant offsets (see gemm_block).
+const char kPackedADefines[] = "#define MR 12\n#define NV 2\n#define PACKED_A 1\n";
 // k beyond this is cut into balanced chunks; calls with fewer blocks than kSplitTiles and a long
 // k compute pieces of k side by side.
 constexpr int64_t kMaxChunk = 512;
@@ -125,7 +127,8 @@ bool CpuGemm(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer* pack
     bv = {call.b.buffer, call.b.offset, b_k, 1, kNr, call.ob.batch_stride};
   }
 
-  cl::Kernel kernel = rt.GetKernel("gemm_cpu.cl", "gemm_block", kDefines);
+  cl::Kernel kernel =
+      rt.GetKernel("gemm_cpu.cl", "gemm_block", pack_a ? kPackedADefines : kDefines);
   // One launch over (panels, blocks, count): k steps k0 .. k0 + length - 1 of each operand; the
   // third dimension advances by the views' batch strides.
   auto launch = [&](const View& a_view, const View& b_view, int64_t k0, int64_t length,
