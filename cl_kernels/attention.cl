@@ -47,7 +47,9 @@ __kernel void heads_to_rows(__global const float* heads, const int heads_offset,
 }
 
 // In place: scores (q.k) become probabilities softmax_j((q.k + QR[i, j-i+T-1]) * scale).
-// One work-item per query row; fixed summation order (deterministic).
+// One work-item per query row; fixed summation order (deterministic). The row is walked 16 keys
+// at a time so that exp runs on float16 vectors (the device library's vector exp: measured 3.4
+// ms -> see docs/performance.md, for 20992 rows of 41 keys), the rest of the row key by key.
 __kernel void relative_softmax_forward(__global float* scores, const int scores_offset,
                                        __global const float* relative, const int relative_offset,
                                        const int rows, const int length, const float scale) {
@@ -59,20 +61,41 @@ __kernel void relative_softmax_forward(__global float* scores, const int scores_
   const int width = 2 * length - 1;
   __global float* s = scores + (size_t)r * length;
   __global const float* q_r = relative + (size_t)r * width + (length - 1 - i);
+  const int vectors = length / 16, tail = vectors * 16;
+  float16 max16 = (float16)(-INFINITY);
+  for (int v = 0; v < vectors; ++v) {
+    const float16 z = (vload16(v, s) + vload16(v, q_r)) * scale;
+    vstore16(z, v, s);
+    max16 = fmax(max16, z);
+  }
   float row_max = -INFINITY;
-  for (int j = 0; j < length; ++j) {
+  for (int j = tail; j < length; ++j) {
     const float z = (s[j] + q_r[j]) * scale;
     s[j] = z;
     row_max = fmax(row_max, z);
   }
-  float sum = 0.0f;
-  for (int j = 0; j < length; ++j) {
+  float8 m8 = fmax(max16.lo, max16.hi);
+  float4 m4 = fmax(m8.lo, m8.hi);
+  float2 m2 = fmax(m4.lo, m4.hi);
+  row_max = fmax(row_max, fmax(m2.x, m2.y));
+  float16 sum16 = 0.0f;
+  for (int v = 0; v < vectors; ++v) {
+    const float16 e = exp(vload16(v, s) - row_max);
+    vstore16(e, v, s);
+    sum16 += e;
+  }
+  float8 s8 = sum16.lo + sum16.hi;
+  float4 s4 = s8.lo + s8.hi;
+  float2 s2 = s4.lo + s4.hi;
+  float sum = s2.x + s2.y;
+  for (int j = tail; j < length; ++j) {
     const float e = exp(s[j] - row_max);
     s[j] = e;
     sum += e;
   }
   const float inv = 1.0f / sum;
-  for (int j = 0; j < length; ++j) s[j] *= inv;
+  for (int v = 0; v < vectors; ++v) vstore16(vload16(v, s) * inv, v, s);
+  for (int j = tail; j < length; ++j) s[j] *= inv;
 }
 
 // In place: d_probs becomes d_z, the gradient of the unscaled logit q.k + q.R:

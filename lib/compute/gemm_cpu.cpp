@@ -27,6 +27,11 @@ constexpr int kNr = 16 * kNv;
 const char kDefines[] = "#define MR 12\n#define NV 2\n";
 // The block kernel for a packed op(A): one A pointer with constant offsets (see gemm_block).
 const char kPackedADefines[] = "#define MR 12\n#define NV 2\n#define PACKED_A 1\n";
+// A row-major op(B) whose rows lie this many floats (4 KB) or more apart is packed too: read in
+// place, every k step would touch a new page and the same L1 sets. Measured on the small train
+// step: the second FFN layer's dW and dx (256 x 1024 x 2624, 2624 x 1024 x 256) went from 155 to
+// 205 and from 230 to 255 GFLOP/s, the step 366 -> 343 ms.
+constexpr int64_t kPackRowStride = 1024;
 // k beyond this is cut into balanced chunks; calls with fewer blocks than kSplitTiles and a long
 // k compute pieces of k side by side.
 constexpr int64_t kMaxChunk = 512;
@@ -87,7 +92,7 @@ bool CpuGemm(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer* pack
   // for all blocks (the weight gradients of the wide layers, 256 x 1024 x 2624); otherwise the
   // B chunk is swept once per block.
   const bool blocks_first = m < n;
-  const bool pack_b = !packed_b && (tb || n % kNr != 0);
+  const bool pack_b = !packed_b && (tb || n % kNr != 0 || call.ob.ld >= kPackRowStride);
   // Few blocks and a long k (the relative-position table's gradient, 81 x 32 x bh*T): k is cut
   // into `parts` pieces computed side by side (as the batch dimension) into partial sums, which
   // one more kernel adds into C.

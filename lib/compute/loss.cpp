@@ -26,13 +26,22 @@ void L1LossForward(const cl::Runtime& rt, const Tensor& pred, const Tensor& targ
   RequireContiguous(loss, "L1LossForward", "loss");
   if (loss.numel() != 1) throw Error("L1LossForward: loss must have one element");
   const Tensor& w = weight ? *weight : pred;  // a valid buffer when there are no weights
-  cl::Kernel k = rt.GetKernel("loss.cl", "l1_forward");
-  const size_t local = rt.ReductionLocalSize(k, 256);
+  // Two passes (cl_kernels/loss.cl): kLossGroups partial sums in the scratch buffer, then their
+  // sum.
+  constexpr int kLossGroups = 64;
+  cl::Kernel partial = rt.GetKernel("loss.cl", "l1_forward_partial");
+  const size_t local = rt.ReductionLocalSize(partial, 256);
   const int n = static_cast<int>(pred.numel());
-  k.SetArgs(pred.buffer, pred.offset_arg(), target.buffer, target.offset_arg(), w.buffer,
-            w.offset_arg(), static_cast<int>(weight != nullptr), n, 1.0f / normaliser, loss.buffer,
-            loss.offset_arg(), cl::LocalBytes{local * sizeof(float)});
-  rt.LaunchGroups(k, 1, local);
+  const cl::Buffer partials = rt.Scratch(kLossGroups * sizeof(float));
+  partial.SetArgs(pred.buffer, pred.offset_arg(), target.buffer, target.offset_arg(), w.buffer,
+                  w.offset_arg(), static_cast<int>(weight != nullptr), n, partials,
+                  cl::LocalBytes{local * sizeof(float)});
+  rt.LaunchGroups(partial, kLossGroups, local);
+  cl::Kernel final_sum = rt.GetKernel("loss.cl", "l1_forward_final");
+  const size_t final_local = rt.ReductionLocalSize(final_sum, kLossGroups);
+  final_sum.SetArgs(partials, kLossGroups, 1.0f / normaliser, loss.buffer, loss.offset_arg(),
+                    cl::LocalBytes{final_local * sizeof(float)});
+  rt.LaunchGroups(final_sum, 1, final_local);
 }
 
 float L1LossValue(const cl::Runtime& rt, const Tensor& pred, const Tensor& target,
