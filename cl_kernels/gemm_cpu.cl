@@ -89,42 +89,47 @@ __kernel void gemm_block(int m, int n, int k, float alpha, float beta, __global 
 #pragma unroll
     for (int v = 0; v < NV; ++v) acc[r][v] = 0.0f;
   }
-#ifdef PACKED_A
-  // A packed in MR-row panels (a_i = 1, a_k = MR; rows past m are zero): one pointer and
-  // constant offsets, so every A scalar is a broadcast load folded into its FMA's operands
-  // instead of MR row pointers that spill out of the integer registers.
-  for (int kk = 0; kk < k; ++kk) {
-    float16 bv[NV];
-#pragma unroll
-    for (int v = 0; v < NV; ++v) bv[v] = vload16(v, B);
-    B += b_k;
-#pragma unroll
-    for (int r = 0; r < MR; ++r) {
-      const float16 av = A[r];
-#pragma unroll
-      for (int v = 0; v < NV; ++v) acc[r][v] = fma(av, bv[v], acc[r][v]);
-    }
-    A += MR;
-  }
-#else
   const int last = m - 1 - i0;
-  __global const float* row[MR];
+#ifdef A_COLUMNS
+  // a_i == 1: the MR rows of op(A) at one k step are MR consecutive floats, a_k apart from one
+  // k step to the next (A packed in MR-row panels, a_k = MR, rows past m zero: A_PADDED; or a
+  // transposed A read in place, a_k = its leading dimension). One pointer and constant offsets,
+  // so every A scalar is a broadcast load folded into its FMA, instead of MR row pointers that
+  // spill out of the integer registers. Not padded, a block past row m takes the loop below.
+  if (A_PADDED || last >= MR - 1) {
+    for (int kk = 0; kk < k; ++kk) {
+      float16 bv[NV];
 #pragma unroll
-  for (int r = 0; r < MR; ++r) row[r] = A + (long)min(r, last) * a_i;
-  for (int kk = 0; kk < k; ++kk) {
-    float16 bv[NV];
+      for (int v = 0; v < NV; ++v) bv[v] = vload16(v, B);
+      B += b_k;
 #pragma unroll
-    for (int v = 0; v < NV; ++v) bv[v] = vload16(v, B);
-    B += b_k;
-    const long o = (long)kk * a_k;
+      for (int r = 0; r < MR; ++r) {
+        const float16 av = A[r];
 #pragma unroll
-    for (int r = 0; r < MR; ++r) {
-      const float16 av = row[r][o];
+        for (int v = 0; v < NV; ++v) acc[r][v] = fma(av, bv[v], acc[r][v]);
+      }
+      A += a_k;
+    }
+  } else
+#endif
+  {
+    __global const float* row[MR];
 #pragma unroll
-      for (int v = 0; v < NV; ++v) acc[r][v] = fma(av, bv[v], acc[r][v]);
+    for (int r = 0; r < MR; ++r) row[r] = A + (long)min(r, last) * a_i;
+    for (int kk = 0; kk < k; ++kk) {
+      float16 bv[NV];
+#pragma unroll
+      for (int v = 0; v < NV; ++v) bv[v] = vload16(v, B);
+      B += b_k;
+      const long o = (long)kk * a_k;
+#pragma unroll
+      for (int r = 0; r < MR; ++r) {
+        const float16 av = row[r][o];
+#pragma unroll
+        for (int v = 0; v < NV; ++v) acc[r][v] = fma(av, bv[v], acc[r][v]);
+      }
     }
   }
-#endif
   __global float* C = c + c_off + b * c_b + (long)i0 * ldc + j0;
   const int rows = min(MR, m - i0), cols = min(NR, n - j0);
 #pragma unroll

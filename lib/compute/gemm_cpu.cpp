@@ -25,8 +25,12 @@ constexpr int kMr = 12;
 constexpr int kNv = 2;
 constexpr int kNr = 16 * kNv;
 const char kDefines[] = "#define MR 12\n#define NV 2\n";
-// The block kernel for a packed op(A): one A pointer with constant offsets (see gemm_block).
-const char kPackedADefines[] = "#define MR 12\n#define NV 2\n#define PACKED_A 1\n";
+// The block kernel for an op(A) whose k steps are MR consecutive floats (see gemm_block): packed
+// (zero past row m), or transposed and read in place.
+const char kPackedADefines[] =
+    "#define MR 12\n#define NV 2\n#define A_COLUMNS 1\n#define A_PADDED 1\n";
+const char kColumnsADefines[] =
+    "#define MR 12\n#define NV 2\n#define A_COLUMNS 1\n#define A_PADDED 0\n";
 // A row-major op(B) whose rows lie this many floats (4 KB) or more apart is packed too: read in
 // place, every k step would touch a new page and the same L1 sets. Measured on the small train
 // step: the second FFN layer's dW and dx (256 x 1024 x 2624, 2624 x 1024 x 256) went from 155 to
@@ -85,7 +89,10 @@ bool CpuGemm(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer* pack
   // A transposed has its rows strided by its leading dimension (a new page every k step when that
   // is large); packed, each k step reads kMr consecutive floats. It pays when the strip is read
   // by several panels; one panel reads it once anyway (measured: packing made the per-head
-  // p^T dO products and the 81 x 32 x 20992 table gradient slower, the weight gradients faster).
+  // p^T dO products and the 81 x 32 x 20992 table gradient slower, the weight gradients faster;
+  // reading the weight gradients' A in place through the one-pointer kernel instead made the
+  // small step 319-328 -> 344-365 ms). Unpacked, its whole blocks still take that kernel
+  // (per-head dv, dk: 120-135 -> 135-160 GFLOP/s).
   const bool pack_a = ta && panels >= 4;
   // Consecutive items share the operand they do not sweep: with fewer rows than columns, the
   // A chunk (k x m) is the smaller one to sweep once per panel, each B panel staying in cache
@@ -132,8 +139,10 @@ bool CpuGemm(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer* pack
     bv = {call.b.buffer, call.b.offset, b_k, 1, kNr, call.ob.batch_stride};
   }
 
-  cl::Kernel kernel =
-      rt.GetKernel("gemm_cpu.cl", "gemm_block", pack_a ? kPackedADefines : kDefines);
+  cl::Kernel kernel = rt.GetKernel("gemm_cpu.cl", "gemm_block",
+                                   pack_a ? kPackedADefines
+                                   : ta   ? kColumnsADefines
+                                          : kDefines);
   // One launch over (panels, blocks, count): k steps k0 .. k0 + length - 1 of each operand; the
   // third dimension advances by the views' batch strides.
   auto launch = [&](const View& a_view, const View& b_view, int64_t k0, int64_t length,
