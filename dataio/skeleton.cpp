@@ -44,7 +44,8 @@ void ValidateSkeleton(const Skeleton& skeleton, const std::string& where) {
     const Joint& joint = skeleton.joints[j];
     const std::string at =
         where + ": joint " + std::to_string(j) + " '" + Printable(joint.name) + "'";
-    if (const char* problem = JointNameProblem(joint.name)) throw Error(at + ": the name " + problem);
+    if (const char* problem = JointNameProblem(joint.name))
+      throw Error(at + ": the name " + problem);
     if (!names.insert(joint.name).second) throw Error(at + ": the name is used twice");
     if (joint.parent < -1 || joint.parent >= j) {
       throw Error(at + " has parent " + std::to_string(joint.parent) +
