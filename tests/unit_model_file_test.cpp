@@ -309,6 +309,31 @@ TEST(ModelFile, ReadsF16AndF64WrittenByOtherTools) {
   EXPECT_EQ(resume.tensors.at("d").data, (std::vector<float>{0.1f, -3.5f}));
 }
 
+// Found by fuzz_model_file: a file with valid checksums and one more "checksum..." metadata
+// key was read, but the writer refuses that key, so it could not be written back.
+TEST(ModelFile, OtherChecksumKeysAreRefusedAsTheWriterRefusesThem) {
+  fs::path dir = FreshDir("checksum_key");
+  fs::path file = dir / "x.silk";
+  json meta = {{"format", "silk-resume"},
+               {"format_version", "1"},
+               {"step", "7"},
+               {"state", "{}"},
+               {"checksum_heade&", "x"}};
+  float value = 1.0f;
+  json header = {{"__metadata__", meta},
+                 {"t", {{"dtype", "F32"}, {"shape", {1}}, {"data_offsets", {0, 4}}}}};
+  Overwrite(file, HandMadeFile(header, std::string(reinterpret_cast<const char*>(&value), 4)));
+  std::string message = "(no error)";
+  try {
+    LoadResumeFile(file.string());
+  } catch (const Error& e) {
+    message = e.what();
+  }
+  EXPECT_NE(message.find("metadata key 'checksum_heade&' is reserved for checksums"),
+            std::string::npos)
+      << message;
+}
+
 TEST(ModelFile, AtomicWriteLeavesNoTemporaryFiles) {
   fs::path dir = FreshDir("atomic");
   fs::path file = dir / "model.silk";

@@ -24,6 +24,8 @@ using nlohmann::json;
 constexpr const char* kMetadataKey = "__metadata__";
 constexpr const char* kChecksumData = "checksum_data";
 constexpr const char* kChecksumHeader = "checksum_header";
+// Metadata keys of the checksums, present and future: the writer adds them, callers may not.
+bool IsReservedChecksumKey(const std::string& key) { return key.rfind("checksum", 0) == 0; }
 // safetensors' own readers refuse headers above 100 MB; so do we (also guards the allocation).
 constexpr uint64_t kMaxHeaderBytes = 100u << 20;
 
@@ -146,7 +148,7 @@ std::string FormatTensorFile(const TensorFile& file, const std::string& path) {
   }
   json metadata = json::object();
   for (const auto& [key, value] : file.metadata) {
-    if (key == "format" || key == "format_version" || key.rfind("checksum", 0) == 0) {
+    if (key == "format" || key == "format_version" || IsReservedChecksumKey(key)) {
       throw Error("cannot write " + path + ": metadata key '" + key + "' is reserved");
     }
     metadata[key] = value;
@@ -239,6 +241,13 @@ TensorFile ParseTensorFile(const std::string& bytes, const std::string& path,
   }
   std::string data_checksum = take(kChecksumData);
   std::string header_checksum = take(kChecksumHeader);
+  // Any other "checksum..." key is the writer's too (it refuses to write one): a file that has
+  // one is not a file silk wrote, and could not be written back (found by fuzz_model_file).
+  for (const auto& [key, value] : file.metadata) {
+    if (IsReservedChecksumKey(key)) {
+      throw Error(path + ": metadata key '" + Printable(key) + "' is reserved for checksums");
+    }
+  }
 
   struct Extent {
     uint64_t begin, end;
