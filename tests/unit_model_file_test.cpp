@@ -284,13 +284,15 @@ TEST(ModelFile, HandMadeFilesWithOverlapsOrHolesAreRefused) {
   }
 }
 
+// The metadata of a hand-made resume file at step 7 with trainer state `state`.
+json ResumeMetadata(const std::string& state) {
+  return {{"format", "silk-resume"}, {"format_version", "1"}, {"step", "7"}, {"state", state}};
+}
+
 TEST(ModelFile, ReadsF16AndF64WrittenByOtherTools) {
   fs::path dir = FreshDir("dtypes");
   fs::path file = dir / "x.silk";
-  json meta = {{"format", "silk-resume"},
-               {"format_version", "1"},
-               {"step", "7"},
-               {"state", "{\"rng\":\"1 2 3\"}"}};
+  json meta = ResumeMetadata("{\"rng\":\"1 2 3\"}");
   // F16: 1.0 = 0x3c00, -2.0 = 0xc000, 65504 = 0x7bff, smallest subnormal 0x0001 = 2^-24.
   uint16_t halves[4] = {0x3c00, 0xc000, 0x7bff, 0x0001};
   double doubles[2] = {0.1, -3.5};
@@ -314,11 +316,8 @@ TEST(ModelFile, ReadsF16AndF64WrittenByOtherTools) {
 TEST(ModelFile, OtherChecksumKeysAreRefusedAsTheWriterRefusesThem) {
   fs::path dir = FreshDir("checksum_key");
   fs::path file = dir / "x.silk";
-  json meta = {{"format", "silk-resume"},
-               {"format_version", "1"},
-               {"step", "7"},
-               {"state", "{}"},
-               {"checksum_heade&", "x"}};
+  json meta = ResumeMetadata("{}");
+  meta["checksum_heade&"] = "x";
   float value = 1.0f;
   json header = {{"__metadata__", meta},
                  {"t", {{"dtype", "F32"}, {"shape", {1}}, {"data_offsets", {0, 4}}}}};
