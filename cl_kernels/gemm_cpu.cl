@@ -4,8 +4,9 @@
 // MR x NR block of C in MR * NV float16 accumulators (registers), reading one MR-row strip of
 // op(A) and one NR-column panel of op(B) over k. NR = 16 * NV.
 //
-// Specialised by prepended #defines (lib/compute/gemm_cpu.cpp): MR (rows per block), NV (float16 vectors
-// per row of a block). Strides are in floats. See docs/runtime.md, "GEMM backends".
+// Specialised by prepended #defines (lib/compute/gemm_cpu.cpp): MR (rows per block), NV (float16
+// vectors per row of a block); A_COLUMNS and A_PADDED, or A_LD (the loops over k of gemm_block).
+// Strides are in floats. See docs/runtime.md, "GEMM backends".
 
 #ifndef MR
 #define MR 12
@@ -90,13 +91,24 @@ __kernel void gemm_block(int m, int n, int k, float alpha, float beta, __global 
     for (int v = 0; v < NV; ++v) acc[r][v] = 0.0f;
   }
   const int last = m - 1 - i0;
+#if defined(A_COLUMNS) || defined(A_LD)
+  // One pointer and constant offsets for the MR rows of op(A), so every A scalar is a broadcast
+  // load folded into its FMA, instead of MR row pointers that spill out of the integer
+  // registers. A_COLUMNS: a_i == 1, the MR rows at one k step are MR consecutive floats, a_k
+  // apart from one k step to the next (A packed in MR-row panels, a_k = MR, rows past m zero:
+  // A_PADDED; or a transposed A read in place, a_k = its leading dimension). A_LD: a row-major A
+  // (a_k == 1) whose leading dimension a_i is the compile-time A_LD. A block past row m of an
+  // unpadded A takes the loop below.
 #ifdef A_COLUMNS
-  // a_i == 1: the MR rows of op(A) at one k step are MR consecutive floats, a_k apart from one
-  // k step to the next (A packed in MR-row panels, a_k = MR, rows past m zero: A_PADDED; or a
-  // transposed A read in place, a_k = its leading dimension). One pointer and constant offsets,
-  // so every A scalar is a broadcast load folded into its FMA, instead of MR row pointers that
-  // spill out of the integer registers. Not padded, a block past row m takes the loop below.
-  if (A_PADDED || last >= MR - 1) {
+#define A_ROW_STRIDE 1
+#define A_K_STEP a_k
+#define A_WHOLE (A_PADDED || last >= MR - 1)
+#else
+#define A_ROW_STRIDE A_LD
+#define A_K_STEP 1
+#define A_WHOLE (last >= MR - 1)
+#endif
+  if (A_WHOLE) {
     for (int kk = 0; kk < k; ++kk) {
       float16 bv[NV];
 #pragma unroll
@@ -104,11 +116,11 @@ __kernel void gemm_block(int m, int n, int k, float alpha, float beta, __global 
       B += b_k;
 #pragma unroll
       for (int r = 0; r < MR; ++r) {
-        const float16 av = A[r];
+        const float16 av = A[r * A_ROW_STRIDE];
 #pragma unroll
         for (int v = 0; v < NV; ++v) acc[r][v] = fma(av, bv[v], acc[r][v]);
       }
-      A += a_k;
+      A += A_K_STEP;
     }
   } else
 #endif

@@ -162,7 +162,9 @@ TEST(GemmBackends, OddShapesTransposesAlphaBetaAndViews) {
   std::vector<GemmCase> cases;
   const int64_t shapes[][3] = {{1, 1, 1},    {1, 37, 5},    {13, 1, 7},
                                {13, 7, 1},   {12, 32, 16},  {25, 33, 17},
-                               {37, 65, 31}, {97, 131, 67}, {11, 95, 300}};
+                               {37, 65, 31}, {97, 131, 67}, {11, 95, 300},
+                               // 512 rows or more: a row-major A's ld is compiled in (A_LD)
+                               {517, 45, 33}, {601, 70, 300}};
   for (const auto& s : shapes) {
     for (int t = 0; t < 4; ++t) {
       const bool ta = t & 1, tb = t & 2;
@@ -185,6 +187,7 @@ TEST(GemmBackends, LongKChunkedAndSplit) {
       {"split 81x32x4097 tn alpha beta views", 1, 81, 32, 4097, true, false, 2.0f, 0.5f, 2},
       {"split 5x3x3000 nn", 1, 5, 3, 3000, false, false},
       {"split 7x40x2600 nt", 1, 7, 40, 2600, false, true, 1.0f, -1.0f, 1},
+      {"chunked 530x40x1100 nn alpha beta views", 1, 530, 40, 1100, false, false, 0.5f, 1.0f, 5},
   };
   ExpectBothBackends(cases, 1e-5);
 }
@@ -197,6 +200,8 @@ TEST(GemmBackends, BatchesWithGapsAndOddSizes) {
     cases.push_back({"batched 9x(41x41x32)" + suffix, 9, 41, 41, 32, ta, tb});
     cases.push_back({"batched 5x(7x13x5) gaps" + suffix, 5, 7, 13, 5, ta, tb, 1.5f, 0.25f, 2});
     cases.push_back({"batched 3x(29x47x600) gaps" + suffix, 3, 29, 47, 600, ta, tb, 1.0f, 0.0f, 1});
+    // 13 x 41 = 533 rows in all: the compiled-ld kernel, per batch
+    cases.push_back({"batched 13x(41x33x41) gaps" + suffix, 13, 41, 33, 41, ta, tb, 1.0f, 0.5f, 3});
   }
   ExpectBothBackends(cases, 1e-5);
 }

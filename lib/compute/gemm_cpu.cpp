@@ -36,6 +36,13 @@ const char kColumnsADefines[] =
 // step: the second FFN layer's dW and dx (256 x 1024 x 2624, 2624 x 1024 x 256) went from 155 to
 // 205 and from 230 to 255 GFLOP/s, the step 366 -> 343 ms.
 constexpr int64_t kPackRowStride = 1024;
+// A row-major op(A) (x W^T, dy W) with at least this many rows in all (m x batch) is read by a
+// kernel whose leading dimension is a compile-time constant, so that the MR rows are constant
+// offsets from one pointer (as in the A_COLUMNS loop; with MR row pointers the loop spills): the
+// projections went from 237-257 to 280-300 GFLOP/s, one small step's GEMMs 251 -> 221 ms (min of
+// 4 runs each, alternated). Fewer rows (one window's fill) keep the generic kernel: every ld is
+// one more program to compile, which a first run would wait for.
+constexpr int64_t kMinRowsForCompiledLd = 512;
 // k beyond this is cut into balanced chunks; calls with fewer blocks than kSplitTiles and a long
 // k compute pieces of k side by side.
 constexpr int64_t kMaxChunk = 512;
@@ -139,10 +146,14 @@ bool CpuGemm(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer* pack
     bv = {call.b.buffer, call.b.offset, b_k, 1, kNr, call.ob.batch_stride};
   }
 
-  cl::Kernel kernel = rt.GetKernel("gemm_cpu.cl", "gemm_block",
-                                   pack_a ? kPackedADefines
-                                   : ta   ? kColumnsADefines
-                                          : kDefines);
+  // A row-major A of many rows gets its leading dimension compiled in (one program per ld).
+  const bool a_ld = !ta && m * batch >= kMinRowsForCompiledLd;
+  const std::string defines =
+      pack_a ? kPackedADefines
+      : ta   ? kColumnsADefines
+      : a_ld ? std::string(kDefines) + "#define A_LD " + std::to_string(call.oa.ld) + "\n"
+             : kDefines;
+  cl::Kernel kernel = rt.GetKernel("gemm_cpu.cl", "gemm_block", defines);
   // One launch over (panels, blocks, count): k steps k0 .. k0 + length - 1 of each operand; the
   // third dimension advances by the views' batch strides.
   auto launch = [&](const View& a_view, const View& b_view, int64_t k0, int64_t length,
