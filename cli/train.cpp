@@ -79,6 +79,9 @@ int RunTrain(const Args& args) {
       "probability per window of 1-3 known frames inside the gap (adds the known-mask inputs)")(
       "known-root", po::value(&o.known_root)->default_value(0.0),
       "probability per window of a known root path inside the gap (adds the known-mask inputs)")(
+      "mirror", po::bool_switch(&o.mirror),
+      "also train on every training take mirrored left/right (joints paired by name; needs a "
+      "symmetric rest pose, as LaFAN1's)")(
       "init-from", po::value(&o.init_from),
       "start from this model file's weights, statistics, sizes and step (fine-tune; new input "
       "columns start at zero)");

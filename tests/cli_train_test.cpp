@@ -344,6 +344,44 @@ TEST(CliTrain, ResumeWithLongerTrainingGaps) {
   }
 }
 
+// --mirror: twice the training windows (each training take mirrored too), the validation windows
+// unchanged, recorded in the model and the resume file; a resume without it starts a new epoch;
+// a rig whose sides are not mirror images (Bandai Namco's) is one error line and no output.
+TEST(CliTrain, MirrorDoublesTheTrainingWindowsAndRefusesAnAsymmetricRig) {
+  const std::string plain = FreshModel("mirror-off"), mirrored = FreshModel("mirror-on");
+  const std::string args = kData + " --log-every 1 --validate-every 1000 ";
+  Result r = Silk(args + "--steps 1 -o " + plain, "mirror-off");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = Silk(args + "--steps 2 --mirror -o " + mirrored, "mirror-on");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const nlohmann::json a = LoadModelFile(plain).meta.training_options;
+  const nlohmann::json b = LoadModelFile(mirrored).meta.training_options;
+  EXPECT_GT(a.at("train_windows").get<int>(), 100);
+  EXPECT_EQ(b.at("train_windows").get<int>(), 2 * a.at("train_windows").get<int>());
+  EXPECT_EQ(b.at("validation_windows"), a.at("validation_windows"));
+  EXPECT_EQ(b.at("mirror"), true);
+  EXPECT_FALSE(a.contains("mirror"));
+  EXPECT_EQ(LoadResumeFile(mirrored + ".resume").state.at("mirror"), true);
+  r = Silk(args + "--steps 3 --resume -o " + mirrored, "mirror-resume");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("the checkpoint was trained with --mirror; going on without it (a new "
+                       "epoch)"),
+            std::string::npos)
+      << r.err;
+  EXPECT_EQ(LoadResumeFile(mirrored + ".resume").state.at("mirror"), false);
+
+  const std::string bandai = FreshModel("mirror-bandai");
+  r = Silk("train --data " + kBandai + " --preset tiny --batch 4 --steps 5 --mirror -o " + bandai,
+           "mirror-bandai");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_EQ(LineCount(r.err), 1) << r.err;
+  EXPECT_NE(r.err.find("--mirror: the skeleton is not left/right symmetric: the rest offset of"),
+            std::string::npos)
+      << r.err;
+  EXPECT_FALSE(fs::exists(bandai));
+  EXPECT_FALSE(fs::exists(bandai + ".resume"));
+}
+
 // Non-zero exit, exactly one line on stderr mentioning `names`, no model or resume file.
 void ExpectCleanFailure(const std::string& data, const std::vector<std::string>& names,
                         const std::string& name) {

@@ -14,6 +14,7 @@
 #include <sstream>
 #include <string_view>
 
+#include "dataio/mirror.h"
 #include "lib/compute/elementwise.h"
 #include "lib/compute/loss.h"
 #include "lib/compute/optimizer.h"
@@ -140,6 +141,7 @@ class TrainingRun {
   // ---- Set-up ----
   void CheckOptions() const;
   void LoadData();
+  void AddMirroredTakes();
   void CreateModel();
   void Resume();
   void StartFresh();
@@ -298,6 +300,7 @@ void TrainingRun::LoadData() {
   }
   corpus_ = LoadTrainingCorpus(files_, CachePathOf(o_.out), o_.data_options, &load_stats_);
   split_ = SplitTakes(corpus_, o_.validation_takes);
+  if (o_.mirror) AddMirroredTakes();
   window_length_ = WindowLengthFor(o_.data_options.max_missing);
   train_windows_ =
       MakeWindows(corpus_, split_.train, o_.data_options.window_offset, window_length_);
@@ -356,6 +359,7 @@ void TrainingRun::LoadData() {
                        {"files", files_.size()},
                        {"train_windows", train_windows_.size()},
                        {"validation_windows", validation_windows_.size()}};
+  if (o_.mirror) training_options_["mirror"] = true;
   if (control_) {
     training_options_["extra_keys"] = o_.extra_keys;
     training_options_["known_root"] = o_.known_root;
@@ -369,6 +373,31 @@ void TrainingRun::LoadData() {
   training_options_["validation_takes"] = validation_names;
   skeleton_json_ = SkeletonJson(corpus_.skeleton);
   layout_json_ = FeatureLayoutJson(corpus_.skeleton, corpus_.rig, data_options_);
+}
+
+// A mirrored copy of every training take, after them in the corpus and in split_.train (so the
+// windows of the unmirrored takes keep their indices).
+void TrainingRun::AddMirroredTakes() {
+  MirrorMap map;
+  try {
+    map = MirrorMapOf(corpus_.skeleton, corpus_.rig);
+  } catch (const Error& e) {
+    throw Error(std::string("--mirror: ") + e.what());
+  }
+  const std::vector<int> originals = split_.train;
+  for (int t : originals) {
+    Take mirrored = corpus_.takes[t];
+    mirrored.name += " (mirrored)";
+    std::vector<double> row(mirrored.poses.cols());
+    for (Eigen::Index f = 0; f < mirrored.poses.rows(); ++f) {
+      MirrorPose(map, corpus_.rig, corpus_.takes[t].poses.row(f).data(), row.data());
+      // Rounded to float32 as the cached poses are, so every run sees the same numbers.
+      for (size_t k = 0; k < row.size(); ++k)
+        mirrored.poses(f, static_cast<Eigen::Index>(k)) = static_cast<float>(row[k]);
+    }
+    split_.train.push_back(static_cast<int>(corpus_.takes.size()));
+    corpus_.takes.push_back(std::move(mirrored));
+  }
 }
 
 void TrainingRun::CreateModel() {
@@ -398,7 +427,13 @@ void TrainingRun::Resume() {
                         s.value("adam_step", resume.step));
   // A checkpoint from before --max-missing existed was trained with the design's 30.
   const int resumed_max_missing = s.value("max_missing", kMaxMissing);
-  if (resumed_max_missing == o_.data_options.max_missing) {
+  const bool resumed_mirror = s.value("mirror", false);
+  if (resumed_mirror != o_.mirror) {
+    // Twice or half the windows: the saved position means nothing either.
+    sampler_->Seek({s.at("sampler_epoch").get<uint64_t>() + 1, 0});
+    Say(std::string("the checkpoint was trained ") + (resumed_mirror ? "with" : "without") +
+        " --mirror; going on " + (o_.mirror ? "with" : "without") + " it (a new epoch)");
+  } else if (resumed_max_missing == o_.data_options.max_missing) {
     sampler_->Seek({s.at("sampler_epoch").get<uint64_t>(), s.at("sampler_index").get<uint64_t>()});
   } else {
     // Other windows, so the saved position means nothing: start the next epoch of these.
@@ -522,7 +557,9 @@ void TrainingRun::Prepare() {
              std::to_string(shard_) + " windows";
   Say(std::to_string(files_.size()) + " files (" + std::to_string(load_stats_.from_cache) +
       " from cache) in " + Duration(SecondsSince(data_start_)) + "; " +
-      std::to_string(split_.train.size()) + " training takes, " +
+      (o_.mirror ? std::to_string(split_.train.size() / 2) + " training takes and their mirror "
+                                                             "images, "
+                 : std::to_string(split_.train.size()) + " training takes, ") +
       std::to_string(train_windows_.size()) + " windows; " +
       std::to_string(validation_windows_.size()) + " validation windows; " + config_.preset +
       " model, " + std::to_string(model_->parameter_count()) + " parameters on " +
@@ -878,6 +915,7 @@ void TrainingRun::WriteCheckpoint() {
                   {"sampler_epoch", position.epoch},
                   {"sampler_index", position.index},
                   {"max_missing", o_.data_options.max_missing},
+                  {"mirror", o_.mirror},
                   {"seed", o_.seed},
                   {"adam_step", optimiser_->step()},
                   {"validation_loss", validation_loss_},

@@ -53,6 +53,9 @@ struct TrainOptions {
   // above 0 turns data_options.known_mask on.
   double extra_keys = 0;
   double known_root = 0;
+  // --mirror (issue 14, docs/training.md "Mirroring"): every training take is also used
+  // mirrored left/right (dataio/mirror.h); the validation takes are not.
+  bool mirror = false;
   // --init-from MODEL: start from that model file's weights, normalisation, sizes and step
   // (the learning-rate schedule goes on from it; fresh AdamW moments). Input columns the file
   // lacks (the known-mask ones) start with zero weights, so step 0 computes the file's function.
