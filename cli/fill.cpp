@@ -202,7 +202,11 @@ int Run(const Args& args) {
         if (!difference.empty())
           throw Error("--root " + root_option + " has another skeleton than the input (" +
                       difference + "): the root path must come from a clip of the same skeleton");
-        control.root_path = AlignedRootPath(*clip_poses, PosesOf(other, rig), valid_gaps);
+        const PoseMatrix other_poses = PosesOf(other, rig);
+        control.root_path = AlignedRootPath(*clip_poses, other_poses, valid_gaps);
+        control.root_facing_defined = FacingDefinedFrames(other_poses, rig);
+      } else {
+        control.root_facing_defined = FacingDefinedFrames(*clip_poses, rig);
       }
     }
     if (foot_lock == "auto") {
@@ -236,8 +240,7 @@ int Run(const Args& args) {
           "--foot-lock auto pins the feet through the leg IK: it needs --ik legs or "
           "limbs (or --ik-chains) for BVH input");
     if (control_wanted) {
-      const PoseMatrix clip_poses =
-          root_option.empty() || root_option == "keep" ? PoseMatrix() : PosesOf(motion, rig);
+      const PoseMatrix clip_poses = root_option.empty() ? PoseMatrix() : PosesOf(motion, rig);
       const FillControl control = make_control(motion.skeleton, rig, &clip_poses, gaps);
       const PoseFiller filler =
           interp ? InterpolationFiller() : ModelFiller(*model, motion.skeleton, rig);

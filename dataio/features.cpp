@@ -201,6 +201,12 @@ GlobalPose GlobalPoseOfFeatures(const double* pose, int joints) {
   return global;
 }
 
+bool FacingDefined(const double* pose, int joints, const FeatureRig& rig) {
+  const Mat3 pelvis = SixDToMatrix(pose + PoseRotationOffset(joints) + 6 * rig.pelvis);
+  const Vec3 forward = pelvis.col(rig.forward.axis);  // unit; the sign does not matter here
+  return std::hypot(forward.x(), forward.z()) >= kFacingDefinedHorizontal;
+}
+
 void VelocityOf(const double* pose_a, const double* pose_b, int joints, double fps,
                 double* velocity_out) {
   const GroundFrame a = GroundFrame::OfPose(pose_a);

@@ -67,6 +67,13 @@ void PoseOfGlobal(const GlobalPose& global, const FeatureRig& rig, double* pose_
 // Global pose (world rotations via Gram-Schmidt of the 6D, world positions) of one pose.
 GlobalPose GlobalPoseOfFeatures(const double* pose, int joints);
 
+// Whether a pose's facing θ is well defined: the pelvis's forward axis at least 30° from the
+// vertical, i.e. its horizontal part at least kFacingDefinedHorizontal of its length. θ is the
+// direction of that horizontal part, which for a character lying on its back or front is short
+// and swings with every small movement of the pelvis. (Chosen from the geometry, not tuned.)
+constexpr double kFacingDefinedHorizontal = 0.5;
+bool FacingDefined(const double* pose, int joints, const FeatureRig& rig);
+
 // Velocity features from pose a to pose b (see the layout above).
 void VelocityOf(const double* pose_a, const double* pose_b, int joints, double fps,
                 double* velocity_out);

@@ -142,6 +142,58 @@ TEST(ControlFill, GivenRootPathIsTheInputs) {
             std::string::npos);
 }
 
+// A given facing is pinned where the path's pelvis is upright enough for a facing to be defined
+// (FacingDefined); on frames where it lies on its back, only the ground position is pinned and
+// the filler's facing stands.
+TEST(ControlFill, GivenFacingIsPinnedOnlyWhereItIsDefined) {
+  FeatureRig rig;
+  rig.pelvis = 0;
+  rig.forward = ForwardAxis{0, 1};  // local +X; WalkingPoses' pelvis frame is the identity
+  PoseMatrix poses = WalkingPoses(60);
+  for (int f = 20; f < 30; ++f) {
+    poses(f, 2) = std::cos(1.0), poses(f, 3) = std::sin(1.0);  // a turn interpolation lacks
+    // The pelvis turned 90 degrees about Z: local +X points up (lying on its back).
+    for (int c = 0; c < 6; ++c) poses(f, 7 + c) = std::vector<double>{0, 1, 0, -1, 0, 0}[c];
+  }
+  const PoseMatrix original = poses;
+  const std::vector<char> defined = FacingDefinedFrames(original, rig);
+  for (int f = 0; f < 60; ++f) EXPECT_EQ(defined[f], f >= 20 && f < 30 ? 0 : 1) << f;
+  PoseMatrix interpolated = original;
+  FillPoses(&interpolated, 30.0, {Gap{15, 40}}, InterpolationFiller(), FillControl());
+  FillControl control;
+  control.root = true;
+  control.root_facing_defined = defined;
+  FillPoses(&poses, 30.0, {Gap{15, 40}}, InterpolationFiller(), control);
+  for (int f = 16; f < 40; ++f) {
+    EXPECT_EQ(poses(f, 0), original(f, 0)) << f;
+    EXPECT_EQ(poses(f, 1), original(f, 1)) << f;
+    const PoseMatrix& facing = f >= 20 && f < 30 ? interpolated : original;
+    EXPECT_EQ(poses(f, 2), facing(f, 2)) << f;
+    EXPECT_EQ(poses(f, 3), facing(f, 3)) << f;
+  }
+  EXPECT_NE(interpolated(25, 3), original(25, 3));
+}
+
+TEST(ControlFill, FacingIsDefinedUpTo30DegreesFromTheVertical) {
+  FeatureRig rig;
+  rig.pelvis = 0;
+  rig.forward = ForwardAxis{1, 1};  // local +Y
+  PoseMatrix pose = WalkingPoses(1);
+  // The pelvis turned by `tilt` about Z: local +Y at `tilt` from the vertical.
+  auto defined_at = [&](double degrees) {
+    const double t = degrees * 3.14159265358979323846 / 180.0;
+    const std::vector<double> six{std::cos(t), std::sin(t), 0, -std::sin(t), std::cos(t), 0};
+    for (int c = 0; c < 6; ++c) pose(0, 7 + c) = six[c];
+    return FacingDefined(pose.row(0).data(), 1, rig);
+  };
+  EXPECT_FALSE(defined_at(0));  // upright +Y: the forward axis is vertical
+  EXPECT_FALSE(defined_at(29));
+  EXPECT_TRUE(defined_at(31));
+  EXPECT_TRUE(defined_at(90));
+  EXPECT_TRUE(defined_at(149));
+  EXPECT_FALSE(defined_at(151));
+}
+
 TEST(ControlContacts, HeightAndSpeed) {
   ContactThresholds t;
   std::vector<Vec3> p{{0, 2, 0}, {0.5, 2, 0}, {3, 2, 0}, {3.2, 30, 0}, {3.3, 5, 0}};

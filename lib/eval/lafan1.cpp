@@ -186,6 +186,11 @@ Quat FacingYaw(const Quat& root_rotation, const ForwardAxis& forward) {
   return yaw.normalized();
 }
 
+bool FacingDefined(const Quat& root_rotation, const ForwardAxis& forward) {
+  const Vec3 f = root_rotation * Vec3::Unit(forward.axis);
+  return std::hypot(f.x(), f.z()) >= kFacingDefinedHorizontal;
+}
+
 void CanonicaliseWindow(LocalClip* window, const ForwardAxis& forward, int facing_frame) {
   if (facing_frame < 0 || facing_frame >= window->frame_count) {
     throw Error("canonicalise: facing frame " + std::to_string(facing_frame) +

@@ -105,6 +105,9 @@ void CanonicaliseWindow(LocalClip* window, const ForwardAxis& forward, int facin
 // The yaw (rotation about +Y) that maps +X onto the horizontal part of `root_rotation *
 // forward`; identity when that part is shorter than 1e-6.
 Quat FacingYaw(const Quat& root_rotation, const ForwardAxis& forward);
+// Whether that facing is well defined: the horizontal part at least kFacingDefinedHorizontal
+// (dataio/features.h) of the forward axis's length.
+bool FacingDefined(const Quat& root_rotation, const ForwardAxis& forward);
 
 struct BenchmarkWindow {
   std::string file;  // the source file's name (no folder)

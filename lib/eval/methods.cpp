@@ -50,6 +50,7 @@ Method PoseFillerBenchmarkMethod(PoseFiller filler, const FeatureRig& rig, const
     control.root = condition.root_keep;  // the ground truth's own trajectory
     for (const BenchmarkWindow* w : windows) {
       all_poses.push_back(BenchmarkWindowPoses(fk_skeleton, *w, rig, used));
+      if (control.root) control.root_facing_defined = FacingDefinedFrames(all_poses.back(), rig);
       gap_windows.push_back(
           GapWindowsOf(all_poses.back(), 30.0, {Gap{context - 1, context + n}}, control)[0]);
     }

@@ -54,14 +54,18 @@ int KeyIndexOf(int n) {
 
 namespace {
 
-// --root keep for a baseline: the root's horizontal position and facing of the ground truth.
+// --root keep for a baseline: the root's horizontal position of the ground truth, and its
+// facing where both facings are defined (FacingDefined: not lying on the back or front, where
+// turning the prediction by the difference of two ill-defined yaws spins the whole body).
 void KeepRoot(const LocalClip& gt, int context, int n, const ForwardAxis& forward,
               LocalClip* prediction) {
   for (int k = 0; k < n; ++k) {
     const Quat& truth = gt.rotation(context + k, 0);
     Quat& root = prediction->rotation(k, 0);
-    const Quat turn = FacingYaw(truth, forward) * FacingYaw(root, forward).inverse();
-    root = (turn * root).normalized();
+    if (FacingDefined(truth, forward) && FacingDefined(root, forward)) {
+      const Quat turn = FacingYaw(truth, forward) * FacingYaw(root, forward).inverse();
+      root = (turn * root).normalized();
+    }
     prediction->root_positions[k].x() = gt.root_positions[context + k].x();
     prediction->root_positions[k].z() = gt.root_positions[context + k].z();
   }

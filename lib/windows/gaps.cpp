@@ -81,9 +81,17 @@ GapWindow MakeWindow(const Gap& gap, int frame_count, int joints, double fps,
       throw Error("fill: the root path has " + std::to_string(control.root_path.rows()) +
                   " frames, gap " + GapName(gap) + " needs frames up to " +
                   std::to_string(gap.b - 1));
+    if (!control.root_facing_defined.empty() &&
+        static_cast<int>(control.root_facing_defined.size()) < gap.b)
+      throw Error("fill: the root path's facing flags cover " +
+                  std::to_string(control.root_facing_defined.size()) + " frames, gap " +
+                  GapName(gap) + " needs frames up to " + std::to_string(gap.b - 1));
+    window.facing_pinned.assign(rows, 0);
     for (int f = gap.a + 1; f < gap.b; ++f) {
       const int r = window.row_of_frame(f);
       if (window.is_key_row(r)) continue;
+      window.facing_pinned[r] =
+          control.root_facing_defined.empty() || control.root_facing_defined[f] ? 1 : 0;
       if (control.root_path.rows() > 0) {
         for (int c = 0; c < 4; ++c) window.poses(r, c) = control.root_path(f, c);
       } else {
@@ -339,9 +347,18 @@ void ApplyKnownRows(const GapWindow& window, PoseMatrix* generated) {
     if (window.is_key_row(r)) {
       generated->row(m) = window.poses.row(r);
     } else if (window.root_given) {
-      for (int c = 0; c < 4; ++c) (*generated)(m, c) = window.poses(r, c);
+      const bool facing = window.facing_pinned.empty() || window.facing_pinned[r];
+      for (int c = 0; c < (facing ? 4 : 2); ++c) (*generated)(m, c) = window.poses(r, c);
     }
   }
+}
+
+std::vector<char> FacingDefinedFrames(const PoseMatrix& poses, const FeatureRig& rig) {
+  const int joints = static_cast<int>((poses.cols() - 4) / 9);
+  std::vector<char> defined(poses.rows());
+  for (Eigen::Index f = 0; f < poses.rows(); ++f)
+    defined[f] = FacingDefined(poses.row(f).data(), joints, rig) ? 1 : 0;
+  return defined;
 }
 
 void LockFeet(const GapWindow& window, const std::vector<int>& feet,

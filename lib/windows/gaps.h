@@ -62,6 +62,9 @@ struct GapWindow {
   // (0..3) of every other missing row hold a given root path (the rest of those rows zero).
   std::vector<int> keys;
   bool root_given = false;
+  // With root_given, per row of `poses`: whether the given facing is pinned in the output (1)
+  // or only given to the filler (0), as FillControl::root_facing_defined says.
+  std::vector<char> facing_pinned;
 
   int anchor_row() const { return kContextFrames - 1; }  // the start keyframe a
   int target_row() const { return static_cast<int>(poses.rows()) - 1; }
@@ -77,6 +80,10 @@ struct FillControl {
   // frame of the clip (rows = the clip's frames) when it comes from elsewhere (--root FILE,
   // AlignedRootPath); empty = the clip's own trajectory (--root keep).
   PoseMatrix root_path;
+  // With `root`: per frame of the clip, whether the path's facing is well defined there
+  // (FacingDefinedFrames of the poses the path comes from); empty = everywhere. Where it is not,
+  // ApplyKnownRows pins the path's ground position only.
+  std::vector<char> root_facing_defined;
   // --foot-lock auto: the foot joints to pin while planted (empty = off); see LockFeet. With
   // `parents` (JointParents of the skeleton) the joints below a foot move with it.
   std::vector<int> feet;
@@ -130,9 +137,13 @@ PoseMatrix InterpolatePoses(const double* pose_a, const double* pose_b, int join
 PoseFiller InterpolationFiller();
 
 // What a filler's output becomes with `window`'s control: the key rows replaced by the
-// window's (input) poses, and with root_given the trajectory columns of the other rows by the
-// window's root path. `generated` = the window's missing rows, world frame.
+// window's (input) poses, and with root_given the ground position (columns 0-1) of the other
+// rows by the window's root path, and its facing (2-3) where facing_pinned says so; elsewhere
+// the filler's own facing stands (a model is given the path's facing as input and follows it).
+// `generated` = the window's missing rows, world frame.
 void ApplyKnownRows(const GapWindow& window, PoseMatrix* generated);
+// FacingDefined (dataio/features.h) of every row of `poses`, for FillControl.
+std::vector<char> FacingDefinedFrames(const PoseMatrix& poses, const FeatureRig& rig);
 
 // BVH interpolation baseline, in place: for each gap, frame a + k (k = 1..missing) gets per
 // joint the Slerp of the local rotations of frames a and b with weight k / (b - a) and the
