@@ -37,10 +37,14 @@ foreach(src IN LISTS SILK_TEST_SOURCES)
     message(FATAL_ERROR "tests/${name}.cpp: unknown tier '${tier}' (unit_, cl_, data_, cli_)")
   endif()
   add_executable(${name} ${src} ${CMAKE_CURRENT_SOURCE_DIR}/test_environment.cpp)
+  # The test programs themselves need little optimisation; the libraries they test keep the
+  # preset's (-O3, or -O1 under the sanitizers). Measured: -O0 halves a test file's compile time
+  # under the sanitizers; in the release build -O1 instead of -O3 takes 25-30 % off (e.g.
+  # unit_control_test 6.9 -> 4.8 s, cli_train_test 7.6 -> 5.3 s, cl_model_test 9.9 -> 7.9 s).
   if(SILK_SANITIZE)
-    # The test programs themselves need no optimisation; the libraries they test keep the
-    # preset's -O1. Measured: -O0 halves a test file's compile time under the sanitizers.
     target_compile_options(${name} PRIVATE -O0)
+  elseif(CMAKE_BUILD_TYPE MATCHES "^(Release|RelWithDebInfo)$")
+    target_compile_options(${name} PRIVATE -O1)
   endif()
   target_link_libraries(${name} PRIVATE silk_eval silk_render silk_fill silk_train silk_model silk_compute silk_windows silk_dataio silk_util GTest::gtest GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE
