@@ -173,6 +173,11 @@ TEST(Selection, SubjectTokens) {
   EXPECT_THROW(ParseSubjectList("4-1"), Error);
   EXPECT_THROW(ParseSubjectList("a"), Error);
   EXPECT_THROW(ParseSubjectList("1,"), Error);
+  // At most kMaxSubjects (fuzz_options: "2-8208208" took 0.8 s; "1-2000000000" would need GBs).
+  EXPECT_EQ(ParseSubjectList("1-10000").size(), 10000u);
+  EXPECT_THROW(ParseSubjectList("2-8208208"), Error);
+  EXPECT_THROW(ParseSubjectList("1-2000000000"), Error);
+  EXPECT_THROW(ParseSubjectList("1-6000,20001-26000"), Error);
 }
 
 TEST(Selection, ForwardAxis) {

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cstdint>
 #include <filesystem>
 #include <set>
 #include <string>
@@ -51,6 +52,8 @@ std::vector<int> ParseSubjectList(const std::string& text) {
       const int lo = ParsePositiveInt(part.substr(0, dash), what);
       const int hi = ParsePositiveInt(part.substr(dash + 1), what);
       if (hi < lo) throw Error(what + ": range '" + part + "' is empty");
+      if (static_cast<int64_t>(hi) - lo + 1 + static_cast<int64_t>(subjects.size()) > kMaxSubjects)
+        throw Error(what + ": more than " + std::to_string(kMaxSubjects) + " subjects");
       for (int s = lo; s <= hi; ++s) subjects.insert(s);
     }
   }

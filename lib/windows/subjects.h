@@ -12,7 +12,10 @@ namespace silk {
 // the ends (walk1_subject5.bvh -> 5, aiming1_subject1_walk.bvh -> 1). -1 if there is none.
 int SubjectOfFileName(const std::string& file_name);
 
-// "1-4" -> {1,2,3,4}; "1,3,5" and "1-2,5" also work; sorted, unique. Throws silk::Error.
+// "1-4" -> {1,2,3,4}; "1,3,5" and "1-2,5" also work; sorted, unique. Throws silk::Error, also
+// for a list of more than kMaxSubjects subjects (a range is expanded: "1-2000000000" would
+// need gigabytes; fuzz_options found "2-8208208" taking 0.8 s).
+constexpr int kMaxSubjects = 10000;
 std::vector<int> ParseSubjectList(const std::string& text);
 std::string FormatSubjectList(const std::vector<int>& subjects);  // {1,2,3,4} -> "1-4"
 
