@@ -203,7 +203,10 @@ GlobalPose GlobalPoseOfFeatures(const double* pose, int joints) {
 
 bool FacingDefined(const double* pose, int joints, const FeatureRig& rig) {
   const Mat3 pelvis = SixDToMatrix(pose + PoseRotationOffset(joints) + 6 * rig.pelvis);
-  const Vec3 forward = pelvis.col(rig.forward.axis);  // unit; the sign does not matter here
+  return FacingDefined(Vec3(pelvis.col(rig.forward.axis)));  // the sign does not matter here
+}
+
+bool FacingDefined(const Vec3& forward) {
   return std::hypot(forward.x(), forward.z()) >= kFacingDefinedHorizontal;
 }
 

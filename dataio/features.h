@@ -73,6 +73,8 @@ GlobalPose GlobalPoseOfFeatures(const double* pose, int joints);
 // and swings with every small movement of the pelvis. (Chosen from the geometry, not tuned.)
 constexpr double kFacingDefinedHorizontal = 0.5;
 bool FacingDefined(const double* pose, int joints, const FeatureRig& rig);
+// The same test on a forward axis direction (unit length, world or root space).
+bool FacingDefined(const Vec3& forward);
 
 // Velocity features from pose a to pose b (see the layout above).
 void VelocityOf(const double* pose_a, const double* pose_b, int joints, double fps,

@@ -114,15 +114,15 @@ MirrorMap MirrorMapOf(const Skeleton& skeleton, const FeatureRig& rig) {
     const Vec3 mirrored = map.rest_reflection * skeleton.joints[j].offset;
     const Vec3& partner = skeleton.joints[map.partner[j]].offset;
     const double tolerance = std::max(0.01, 0.01 * skeleton.joints[j].offset.norm());
-    if ((mirrored - partner).norm() > tolerance && map.partner[j] == j)
+    if ((mirrored - partner).norm() <= tolerance) continue;
+    if (map.partner[j] == j)
       throw Error(what + "the rest offset of " + Quoted(skeleton, j) + " " + FormatOffset(partner) +
                   " is not on the mirror plane (its mirror image is " + FormatOffset(mirrored) +
                   "; mirroring needs a rig whose rest pose is symmetric, as LaFAN1's)");
-    if ((mirrored - partner).norm() > tolerance)
-      throw Error(what + "the rest offset of " + Quoted(skeleton, map.partner[j]) + " " +
-                  FormatOffset(partner) + " is not the mirror image " + FormatOffset(mirrored) +
-                  " of that of " + Quoted(skeleton, j) +
-                  " (mirroring needs a rig whose rest pose is symmetric, as LaFAN1's)");
+    throw Error(what + "the rest offset of " + Quoted(skeleton, map.partner[j]) + " " +
+                FormatOffset(partner) + " is not the mirror image " + FormatOffset(mirrored) +
+                " of that of " + Quoted(skeleton, j) +
+                " (mirroring needs a rig whose rest pose is symmetric, as LaFAN1's)");
   }
   return map;
 }

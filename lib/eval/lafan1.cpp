@@ -187,8 +187,7 @@ Quat FacingYaw(const Quat& root_rotation, const ForwardAxis& forward) {
 }
 
 bool FacingDefined(const Quat& root_rotation, const ForwardAxis& forward) {
-  const Vec3 f = root_rotation * Vec3::Unit(forward.axis);
-  return std::hypot(f.x(), f.z()) >= kFacingDefinedHorizontal;
+  return FacingDefined(Vec3(root_rotation * Vec3::Unit(forward.axis)));
 }
 
 void CanonicaliseWindow(LocalClip* window, const ForwardAxis& forward, int facing_frame) {
