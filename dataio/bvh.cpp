@@ -479,12 +479,6 @@ std::string FrameTimeText(double value) {
   return text;
 }
 
-const char* ChannelName(const Channel& channel) {
-  static const char* const kRotation[3] = {"Xrotation", "Yrotation", "Zrotation"};
-  static const char* const kPosition[3] = {"Xposition", "Yposition", "Zposition"};
-  return channel.is_rotation ? kRotation[channel.axis] : kPosition[channel.axis];
-}
-
 // Offsets are checked by ValidateSkeleton.
 void AppendOffset(std::string& out, const Eigen::Vector3d& offset) {
   out += "OFFSET";

@@ -44,11 +44,6 @@ double GetF32(const char* bytes) {
   return f;
 }
 
-std::string ChannelName(const Channel& c) {
-  static const char* kAxes = "XYZ";
-  return std::string(1, kAxes[c.axis]) + (c.is_rotation ? "rotation" : "position");
-}
-
 Channel ChannelOfName(const std::string& name, const std::string& where) {
   Channel c;
   if (name.size() == 9 && (name[0] == 'X' || name[0] == 'Y' || name[0] == 'Z')) {

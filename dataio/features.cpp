@@ -5,14 +5,13 @@
 #include <cmath>
 #include <string>
 
+#include "dataio/rotation.h"
 #include "lib/util/error.h"
 #include "lib/util/text.h"
 
 namespace silk {
 
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 std::string StripNamespace(const std::string& lower_name) {
   size_t colon = lower_name.rfind(':');

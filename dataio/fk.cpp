@@ -6,12 +6,6 @@
 
 namespace silk {
 
-namespace {
-
-constexpr double kDegToRad = 3.14159265358979323846 / 180.0;
-
-}  // namespace
-
 LocalPose LocalPoseOf(const Motion& motion, int frame) {
   if (frame < 0 || frame >= motion.frame_count) {
     throw Error("fk: frame " + std::to_string(frame) + " is outside 0.." +

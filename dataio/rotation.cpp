@@ -11,9 +11,6 @@ namespace silk {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-constexpr double kDegToRad = kPi / 180.0;
-constexpr double kRadToDeg = 180.0 / kPi;
 // Below this |cos(middle angle)| the first and last axes are treated as aligned (gimbal lock).
 constexpr double kGimbalCos = 1e-9;
 

@@ -18,6 +18,10 @@ using Vec3 = Eigen::Vector3d;
 using Quat = Eigen::Quaterniond;
 using Vec6 = Eigen::Matrix<double, 6, 1>;
 
+inline constexpr double kPi = 3.14159265358979323846;
+inline constexpr double kDegToRad = kPi / 180.0;
+inline constexpr double kRadToDeg = 180.0 / kPi;
+
 // Rotation about axis 0/1/2 (X/Y/Z) by `radians`.
 Mat3 AxisRotation(int axis, double radians);
 

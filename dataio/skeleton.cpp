@@ -94,6 +94,12 @@ void CheckUtf8Names(const Skeleton& skeleton, const std::string& where) {
   }
 }
 
+const char* ChannelName(const Channel& channel) {
+  static const char* const kRotation[3] = {"Xrotation", "Yrotation", "Zrotation"};
+  static const char* const kPosition[3] = {"Xposition", "Yposition", "Zposition"};
+  return channel.is_rotation ? kRotation[channel.axis] : kPosition[channel.axis];
+}
+
 int Skeleton::channel_count() const {
   int count = 0;
   for (const Joint& joint : joints) count += static_cast<int>(joint.channels.size());

@@ -13,6 +13,9 @@ struct Channel {
   int axis = 0;
 };
 
+// The channel's BVH name: "Xposition" ... "Zrotation" (what the writers write).
+const char* ChannelName(const Channel& channel);
+
 struct Joint {
   std::string name;
   int parent = -1;  // index of the parent joint, -1 for a root; always < this joint's index

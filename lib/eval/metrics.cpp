@@ -4,13 +4,13 @@
 #include <cmath>
 #include <string>
 
+#include "dataio/rotation.h"
 #include "lib/util/error.h"
 
 namespace silk {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kNpssPowerFloor = 1e-8;  // TST's guard against a zero total power
 constexpr int kBatchSize = 64;
 

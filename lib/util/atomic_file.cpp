@@ -15,8 +15,8 @@
 #include <cstring>
 #include <fstream>
 #include <iostream>
-#include <iterator>
 #include <sstream>
+#include <vector>
 
 #include "lib/util/error.h"
 
@@ -221,7 +221,12 @@ std::string ReadWholeFile(const std::string& path) {
   }
   std::ifstream in(path, std::ios::binary);
   if (!in) throw Error("cannot open " + path + ": " + std::strerror(errno));
-  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  // Whole chunks, not a character at a time: LaFAN1's takes are 3-5 MB each, and an
+  // istreambuf_iterator copy was a sixth of `silk eval`'s time under AddressSanitizer.
+  std::string bytes;
+  std::vector<char> chunk(1 << 16);
+  while (in.read(chunk.data(), static_cast<std::streamsize>(chunk.size())) || in.gcount() > 0)
+    bytes.append(chunk.data(), static_cast<size_t>(in.gcount()));
   if (in.bad()) throw Error("cannot read " + path);
   return bytes;
 }
