@@ -19,6 +19,7 @@ foreach(a IN LISTS SILK_TEST_LABELS)
 endforeach()
 include(GoogleTest)
 file(GLOB SILK_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
+set(SILK_ONE_PROCESS_TESTS data_benchmark_test)  # see add_test below
 set(SILK_POCL_CACHE ${CMAKE_BINARY_DIR}/pocl-cache)
 # The GEMM backend of the tests that do not run once per backend (auto: cpu on PoCL). To run
 # the whole suite on one backend: cmake -DSILK_TEST_GEMM=clblast (or cpu).
@@ -64,6 +65,18 @@ foreach(src IN LISTS SILK_TEST_SOURCES)
   else()
     set(backends ${SILK_TEST_GEMM})
     set(per_backend OFF)
+  endif()
+  # A binary whose tests share one expensive fixture (SetUpTestSuite) runs as one ctest test, so
+  # that the fixture is built once: data_benchmark_test's five LafanPartial tests each loaded
+  # LaFAN1-partial (27 takes) again, about 20 s apiece under the sanitizers. A failing test is
+  # still named in the output (gtest lists every test it runs).
+  if(name IN_LIST SILK_ONE_PROCESS_TESTS)
+    add_test(NAME ${name}.all COMMAND ${name})
+    set_tests_properties(${name}.all PROPERTIES
+      LABELS ${label}
+      RESOURCE_LOCK ${name}
+      ENVIRONMENT "SILK_GEMM=${SILK_TEST_GEMM}")
+    continue()
   endif()
   foreach(backend IN LISTS backends)
     if(NOT per_backend)
