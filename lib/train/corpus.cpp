@@ -265,8 +265,36 @@ std::vector<WindowRef> MakeWindows(const TrainingCorpus& corpus, const std::vect
   return windows;
 }
 
-WindowFeatures WindowFeaturesOf(const TrainingCorpus& corpus, const WindowRef& window,
-                                const DataOptions& options) {
+namespace {
+
+// The velocity rows of one take: row g = VelocityOf(pose g, pose g + 1). A window's
+// canonicalisation moves only the ground frames of its poses, all alike, and VelocityOf is
+// relative to the first pose's ground frame, so these are every window's velocities (equal up
+// to rounding): ComputeNormalisation computes them once per take instead of once per window that
+// holds the frame (8 windows at the default offset 5; they were 70 % of a short training's time).
+struct TakeVelocities {
+  int take = -1;
+  int width = 0;
+  std::vector<double> rows;
+  const double* Row(int g) const { return rows.data() + static_cast<size_t>(g) * width; }
+};
+
+void ComputeTakeVelocities(const TrainingCorpus& corpus, int t, TakeVelocities* out) {
+  const Take& take = corpus.takes.at(t);
+  const int joints = corpus.skeleton.joint_count();
+  const int frames = static_cast<int>(take.poses.rows());
+  out->take = t;
+  out->width = InputSize(joints) - PoseSize(joints);
+  out->rows.resize(static_cast<size_t>(std::max(0, frames - 1)) * out->width);
+  for (int g = 0; g + 1 < frames; ++g) {
+    VelocityOf(take.poses.row(g).data(), take.poses.row(g + 1).data(), joints, take.fps,
+               out->rows.data() + static_cast<size_t>(g) * out->width);
+  }
+}
+
+// WindowFeaturesOf, with the velocity rows of the window's take when `take_velocities` is given.
+WindowFeatures FeaturesOfWindow(const TrainingCorpus& corpus, const WindowRef& window,
+                                const DataOptions& options, const TakeVelocities* take_velocities) {
   const Take& take = corpus.takes.at(window.take);
   const int joints = corpus.skeleton.joint_count();
   const int pose_size = PoseSize(joints);
@@ -303,7 +331,12 @@ WindowFeatures WindowFeaturesOf(const TrainingCorpus& corpus, const WindowRef& w
       a = row;
       b = row + 1;
     }
-    VelocityOf(block.row(a).data(), block.row(b).data(), joints, take.fps, input + pose_size);
+    if (take_velocities) {
+      const double* v = take_velocities->Row(first + a);  // the pair (first + a, first + a + 1)
+      std::copy(v, v + take_velocities->width, input + pose_size);
+    } else {
+      VelocityOf(block.row(a).data(), block.row(b).data(), joints, take.fps, input + pose_size);
+    }
     if (options.velocity == VelocityMode::kFull) {
       std::copy(input + pose_size, input + 2 * pose_size, output + pose_size);
     }
@@ -319,6 +352,13 @@ WindowFeatures WindowFeaturesOf(const TrainingCorpus& corpus, const WindowRef& w
     }
   }
   return features;
+}
+
+}  // namespace
+
+WindowFeatures WindowFeaturesOf(const TrainingCorpus& corpus, const WindowRef& window,
+                                const DataOptions& options) {
+  return FeaturesOfWindow(corpus, window, options, nullptr);
 }
 
 // ---- Normalisation ----
@@ -361,8 +401,13 @@ Normalisation ComputeNormalisation(const TrainingCorpus& corpus,
   };
   Moments inputs, outputs;
   double samples = 0;
+  const bool velocities = options.velocity != VelocityMode::kNone;
+  TakeVelocities take_velocities;  // of the last window's take (windows come take by take)
   for (const WindowRef& window : windows) {
-    WindowFeatures features = WindowFeaturesOf(corpus, window, options);
+    if (velocities && take_velocities.take != window.take)
+      ComputeTakeVelocities(corpus, window.take, &take_velocities);
+    WindowFeatures features =
+        FeaturesOfWindow(corpus, window, options, velocities ? &take_velocities : nullptr);
     for (int t = 0; t < features.frames; ++t) {
       inputs.Add(features.inputs.data() + static_cast<size_t>(t) * d_in, d_in);
       outputs.Add(features.outputs.data() + static_cast<size_t>(t) * d_out, d_out);
