@@ -63,7 +63,11 @@ void Inbetweener::Predict(const std::vector<GapWindow>& windows,
                   ToString(options_.velocity) + ")");
     by_length[static_cast<int>(w.poses.rows())].push_back(i);
   }
-  for (const auto& [frames, members] : by_length) {
+  for (const auto& length_and_members : by_length) {
+    // Plain variables, not a structured binding: the lambdas below capture them, which C++17
+    // allows only for variables (clang refuses a captured binding; gcc accepts it).
+    const int frames = length_and_members.first;
+    const std::vector<size_t>& members = length_and_members.second;
     for (size_t begin = 0; begin < members.size(); begin += max_batch_) {
       const size_t count = std::min(members.size() - begin, static_cast<size_t>(max_batch_));
       const int missing = frames - kContextFrames - 1;

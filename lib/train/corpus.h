@@ -108,7 +108,8 @@ struct WindowFeatures {
 WindowFeatures WindowFeaturesOf(const TrainingCorpus& corpus, const WindowRef& window,
                                 const DataOptions& options);
 // Mean and population std of every feature over all the frames WindowFeaturesOf gives of all
-// the windows; a std under 1e-4 is stored as 1.
+// the windows (up to rounding: each take's velocities are computed once, not per window); a
+// std under 1e-4 is stored as 1.
 Normalisation ComputeNormalisation(const TrainingCorpus& corpus,
                                    const std::vector<WindowRef>& windows,
                                    const DataOptions& options);
