@@ -15,7 +15,6 @@
 #include <cstring>
 #include <fstream>
 #include <iostream>
-#include <sstream>
 #include <vector>
 
 #include "lib/util/error.h"
@@ -214,13 +213,12 @@ void WriteFileAtomically(const std::string& requested, const std::string& bytes)
 }
 
 std::string ReadWholeFile(const std::string& path) {
-  if (path == "-") {
-    std::ostringstream all;
-    all << std::cin.rdbuf();
-    return all.str();
+  std::ifstream file;
+  if (path != "-") {
+    file.open(path, std::ios::binary);
+    if (!file) throw Error("cannot open " + path + ": " + std::strerror(errno));
   }
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error("cannot open " + path + ": " + std::strerror(errno));
+  std::istream& in = path == "-" ? std::cin : file;
   // Whole chunks, not a character at a time: LaFAN1's takes are 3-5 MB each, and an
   // istreambuf_iterator copy was a sixth of `silk eval`'s time under AddressSanitizer.
   std::string bytes;
