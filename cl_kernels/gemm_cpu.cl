@@ -60,6 +60,61 @@ __kernel void pack_panels(__global const float* src, int src_off, int s_k, int s
   }
 }
 
+// The same layout from a source whose columns are contiguous (s_j == 1: a row-major B, or a
+// transposed A such as the dy of a weight gradient dy^T x). Item (group, kb, b) copies rows
+// rows_per_item * kb .. + rows_per_item - 1 of `group_panels` consecutive panels, 4 floats at a
+// time (width % 4 == 0), zero past column n. Consecutive items take the next columns of the
+// same rows, so every cache line of the source is read once. With `sums` (batch 1) the item
+// also writes the sums of its rows, in row order, to partial[partial_off + kb * n + j]: the
+// first pass of a column sum (column_sum_final in linear.cl adds the blocks), so that the bias
+// gradient of a Linear costs no pass over dy of its own.
+__kernel void pack_row_panels(__global const float* src, int src_off, int s_k, long s_b, int k,
+                              int n, int width, __global float* dst, int dst_off, long d_b,
+                              int group_panels, int rows_per_item, __global float* partial,
+                              int partial_off, int sums) {
+  const int group = get_global_id(0), kb = get_global_id(1), b = get_global_id(2);
+  const int k0 = kb * rows_per_item;
+  const int j0 = group * group_panels * width;
+  if (k0 >= k || j0 >= n) return;
+  const int kn = min(rows_per_item, k - k0);
+  const int panels = min(group_panels, (n - j0 + width - 1) / width);
+  __global const float* s = src + src_off + b * s_b + (long)k0 * s_k + j0;
+  __global float* d = dst + dst_off + b * d_b + ((long)(j0 / width) * k + k0) * width;
+  for (int p = 0; p < panels; ++p) {
+    __global float* panel = d + (long)p * k * width;
+    for (int jj = 0; jj < width; jj += 4) {
+      const int j = p * width + jj;  // column within the group
+      float4 sum = 0.0f;
+      if (j0 + j + 4 <= n) {
+        for (int t = 0; t < kn; ++t) {
+          const float4 v = vload4(0, s + (long)t * s_k + j);
+          vstore4(v, 0, panel + t * width + jj);
+          sum += v;
+        }
+      } else {
+        for (int t = 0; t < kn; ++t) {
+          float4 v = 0.0f;
+          if (j0 + j < n) v.s0 = s[(long)t * s_k + j];
+          if (j0 + j + 1 < n) v.s1 = s[(long)t * s_k + j + 1];
+          if (j0 + j + 2 < n) v.s2 = s[(long)t * s_k + j + 2];
+          vstore4(v, 0, panel + t * width + jj);
+          sum += v;
+        }
+      }
+      if (sums) {
+        __global float* out = partial + partial_off + (long)kb * n + j0 + j;
+        if (j0 + j + 4 <= n) {
+          vstore4(sum, 0, out);
+        } else {
+          if (j0 + j < n) out[0] = sum.s0;
+          if (j0 + j + 1 < n) out[1] = sum.s1;
+          if (j0 + j + 2 < n) out[2] = sum.s2;
+        }
+      }
+    }
+  }
+}
+
 // op(A)(i, kk) = a[a_off + b * a_b + block * a_p + (i - MR*block) * a_i + kk * a_k]: a row-major
 // or transposed matrix (a_p = MR * a_i), or A packed in MR-wide panels (a_i = 1, a_k = MR,
 // a_p = k_total * MR).

@@ -227,12 +227,13 @@ struct Case {
 class AttentionShapes : public ::testing::TestWithParam<Case> {};
 
 // In both softmax layouts (lib/compute/row_layout.h): the GPU's one group per row runs on PoCL too.
-void CheckAttention(const Case& c, RowLayout layout) {
+// The fused path (cl_kernels/attention_cpu.cl) where the shape allows it.
+void CheckAttention(const Case& c, RowLayout layout, AttentionPath path) {
   const ref::Shape s{c.batch, c.length, c.heads, c.d_head};
   const int T = c.length, d = s.d();
   const std::string label = "B" + std::to_string(c.batch) + " T" + std::to_string(T) + " H" +
                             std::to_string(c.heads) + " dh" + std::to_string(c.d_head) + " " +
-                            RowLayoutName(layout);
+                            (path == AttentionPath::kFused ? "fused" : RowLayoutName(layout));
   const size_t rows = static_cast<size_t>(c.batch) * T;
   const Vec qkv = RandomDoubles(rows * 3 * d, 11 + T, -1.5f, 1.5f);
   const Vec table = RandomDoubles(static_cast<size_t>(2 * T - 1) * c.d_head, 23 + T);
@@ -246,7 +247,9 @@ void CheckAttention(const Case& c, RowLayout layout) {
   const Tensor d_table_t = test::UploadTensor({2 * T - 1, c.d_head}, ToFloat(d_table_before));
   RelativeAttention attention(Rt(), c.heads);
   attention.set_row_layout(layout);
+  attention.set_path(path);
   const Tensor out_t = attention.Forward(arena, qkv_t, table_t, c.batch);
+  EXPECT_EQ(attention.fused(), path == AttentionPath::kFused);
   ASSERT_EQ(out_t.rows(), static_cast<int64_t>(rows));
   ASSERT_EQ(out_t.cols(), d);
   const std::vector<float> out = Download(Rt(), out_t);
@@ -315,16 +318,25 @@ void CheckAttention(const Case& c, RowLayout layout) {
 }
 
 TEST_P(AttentionShapes, ForwardBackwardMatchDoubleReferenceAndFiniteDifferences) {
+  const Case& c = GetParam();
   for (RowLayout layout : {RowLayout::kItemPerRow, RowLayout::kGroupPerRow}) {
     SCOPED_TRACE(RowLayoutName(layout));
-    CheckAttention(GetParam(), layout);
+    CheckAttention(c, layout, AttentionPath::kProducts);
+  }
+  if (c.d_head % 16 == 0 && c.d_head <= 64 && c.length <= RelativeAttention::kMaxFusedLength) {
+    SCOPED_TRACE("fused");
+    CheckAttention(c, RowLayout::kAuto, AttentionPath::kFused);
   }
 }
 
 INSTANTIATE_TEST_SUITE_P(Shapes, AttentionShapes,
                          ::testing::Values(Case{1, 1, 3, 13}, Case{3, 7, 3, 13}, Case{1, 41, 3, 13},
                                            Case{3, 64, 2, 5}, Case{1, 64, 4, 16},
-                                           Case{1, 300, 1, 4}),
+                                           Case{1, 300, 1, 4},
+                                           // the fused path: the small preset's heads, one
+                                           // key, keys in 4 vectors, d_head 64
+                                           Case{3, 41, 8, 32}, Case{2, 1, 2, 16},
+                                           Case{2, 50, 2, 16}, Case{2, 17, 3, 64}),
                          [](const ::testing::TestParamInfo<Case>& info) {
                            const Case& c = info.param;
                            return "B" + std::to_string(c.batch) + "_T" + std::to_string(c.length) +

@@ -127,7 +127,10 @@ TEST_P(LinearTest, ForwardBackwardMatchReferenceAndFiniteDifferences) {
 INSTANTIATE_TEST_SUITE_P(OddShapes, LinearTest,
                          ::testing::Values(LinearCase{{1, 13}, 37}, LinearCase{{7, 37}, 13},
                                            LinearCase{{41, 13}, 13}, LinearCase{{64, 37}, 37},
-                                           LinearCase{{2, 7, 13}, 37}));
+                                           LinearCase{{2, 7, 13}, 37},
+                                           // in >= 97 (4 panels): the CPU backend packs dy^T
+                                           // and sums its columns as it packs (3 row blocks)
+                                           LinearCase{{150, 131}, 29}));
 
 TEST(Linear, RejectsMismatchedShapes) {
   Tensor x = MakeTensor(Rt(), {7, 13});

@@ -152,6 +152,15 @@ Tensor RelativeAttention::Forward(Arena& arena, const Tensor& qkv, const Tensor&
   length_ = length;
   d_head_ = d_head;
   table_ = table;
+  const bool fits = d_head % 16 == 0 && d_head <= 64 && length <= kMaxFusedLength;
+  Require(path_ != AttentionPath::kFused || fits,
+          "the fused path needs d_head a multiple of 16 up to 64 and T <= " +
+              std::to_string(kMaxFusedLength) + ", got d_head " + std::to_string(d_head) + ", T " +
+              std::to_string(length));
+  fused_ = path_ == AttentionPath::kFused ||
+           (path_ == AttentionPath::kAuto && fits && rt.gemm_backend() == cl::GemmBackend::kCpu);
+  if (fused_) return FusedForward(arena, qkv, batch);
+  qkv_ = Tensor();
   const int64_t bh = static_cast<int64_t>(batch) * num_heads_;
   const int64_t n_rel = 2 * length - 1;
 
@@ -189,6 +198,7 @@ Tensor RelativeAttention::Backward(Arena& arena, const Tensor& d_out, const Tens
   Require(d_table.contiguous() && d_table.rows() == n_rel && d_table.cols() == d_head,
           "table gradient " + d_table.ShapeString() + " does not match the last Forward");
 
+  if (fused_) return FusedBackward(arena, d_out, d_table);
   Tensor d_qkv = arena.Alloc({static_cast<int64_t>(batch_) * length, 3 * d});
   const Arena::Mark mark = arena.mark();
   Tensor d_heads_out = arena.Alloc({bh, length, d_head});
@@ -218,6 +228,73 @@ Tensor RelativeAttention::Backward(Arena& arena, const Tensor& d_out, const Tens
   Gemm(rt, Transpose::kYes, Transpose::kNo, 1.0f, d_relative, q.Reshape({bh * length, d_head}),
        1.0f, d_table);
   Permute(rt, "heads_to_rows", d_heads, d_qkv, batch_, length, num_heads_, d_head, 3);
+  arena.Rewind(mark);
+  return d_qkv;
+}
+
+namespace {
+
+constexpr const char* kFusedFile = "attention_cpu.cl";
+
+// The fused kernels' #defines, and their padded key count 16 * JV.
+std::string FusedDefines(int d_head, int length, int* keys) {
+  const int jv = (length + 15) / 16;
+  *keys = 16 * jv;
+  return "#define DH " + std::to_string(d_head) + "\n#define JV " + std::to_string(jv) + "\n";
+}
+
+}  // namespace
+
+Tensor RelativeAttention::FusedForward(Arena& arena, const Tensor& qkv, int batch) {
+  const cl::Runtime& rt = *rt_;
+  const int length = length_, d_head = d_head_;
+  int keys = 0;
+  const std::string defines = FusedDefines(d_head, length, &keys);
+  const int64_t bh = static_cast<int64_t>(batch) * num_heads_;
+  qkv_ = qkv;
+  heads_ = Tensor();
+  probs_ = arena.Alloc({bh * length, length});
+  Tensor out = arena.Alloc({static_cast<int64_t>(batch) * length, num_heads_ * d_head});
+  const Arena::Mark mark = arena.mark();
+  Tensor transposed = arena.Alloc({d_head, length - 1 + keys});
+  Tensor scratch = arena.Alloc({bh, d_head + 1, keys});
+  cl::Kernel transpose = rt.GetKernel(kFusedFile, "relative_table_transpose", defines);
+  transpose.SetArgs(table_.buffer, table_.offset_arg(), transposed.buffer, transposed.offset_arg(),
+                    length);
+  rt.LaunchGroups(transpose, static_cast<size_t>(d_head), 1);
+  cl::Kernel forward = rt.GetKernel(kFusedFile, "attention_forward_fused", defines);
+  forward.SetArgs(qkv.buffer, qkv.offset_arg(), transposed.buffer, transposed.offset_arg(),
+                  probs_.buffer, probs_.offset_arg(), out.buffer, out.offset_arg(), scratch.buffer,
+                  scratch.offset_arg(), batch, num_heads_, length,
+                  static_cast<float>(1.0 / std::sqrt(static_cast<double>(d_head))));
+  // One item per work-group: each item is a whole head's attention.
+  rt.LaunchGroups(forward, static_cast<size_t>(bh), 1);
+  arena.Rewind(mark);
+  return out;
+}
+
+Tensor RelativeAttention::FusedBackward(Arena& arena, const Tensor& d_out, const Tensor& d_table) {
+  const cl::Runtime& rt = *rt_;
+  const int length = length_, d_head = d_head_, d = num_heads_ * d_head_;
+  int keys = 0;
+  const std::string defines = FusedDefines(d_head, length, &keys);
+  const int64_t n_rel = 2 * length - 1;
+  Tensor d_qkv = arena.Alloc({static_cast<int64_t>(batch_) * length, 3 * d});
+  const Arena::Mark mark = arena.mark();
+  Tensor partial = arena.Alloc({batch_, n_rel, d_head});
+  Tensor ds = arena.Alloc({batch_, length + d_head + 1, keys});
+  cl::Kernel backward = rt.GetKernel(kFusedFile, "attention_backward_fused", defines);
+  backward.SetArgs(qkv_.buffer, qkv_.offset_arg(), table_.buffer, table_.offset_arg(),
+                   probs_.buffer, probs_.offset_arg(), d_out.buffer, d_out.offset_arg(),
+                   d_qkv.buffer, d_qkv.offset_arg(), partial.buffer, partial.offset_arg(),
+                   ds.buffer, ds.offset_arg(), batch_, num_heads_, length,
+                   static_cast<float>(1.0 / std::sqrt(static_cast<double>(d_head))));
+  rt.LaunchGroups(backward, static_cast<size_t>(batch_), 1);
+  cl::Kernel reduce = rt.GetKernel(kFusedFile, "relative_table_reduce", defines);
+  const int count = static_cast<int>(n_rel * d_head);
+  reduce.SetArgs(partial.buffer, partial.offset_arg(), d_table.buffer, d_table.offset_arg(), batch_,
+                 count);
+  rt.Launch1D(reduce, static_cast<size_t>(count));
   arena.Rewind(mark);
   return d_qkv;
 }

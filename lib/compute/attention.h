@@ -68,10 +68,20 @@ class RelativePositionTable {
   Tensor pre_, hidden_;  // l1 output and PReLU output of the last Forward
 };
 
+// How RelativeAttention computes: kProducts, batched GEMMs per head around the softmax kernels
+// (heads copied out of qkv and back); kFused, one item per window and head that does the whole
+// attention in cache (cl_kernels/attention_cpu.cl; d_head a multiple of 16 up to 64, T up to
+// kMaxFusedLength); kAuto, kFused where it applies on the `cpu` GEMM backend (CPU devices),
+// else kProducts.
+enum class AttentionPath { kAuto, kProducts, kFused };
+
 // The attention op of one layer between its qkv Linear and its output projection. Holds the
-// tensors the backward needs from its last Forward (in the arena).
+// tensors the backward needs from its last Forward (in the arena; on the fused path also the
+// qkv given to Forward, which must keep its values until Backward).
 class RelativeAttention {
  public:
+  static constexpr int kMaxFusedLength = 64;
+
   RelativeAttention(const cl::Runtime& rt, int num_heads);
 
   // qkv: (batch*T, 3d) contiguous, columns [q | k | v], each head's d_head columns contiguous
@@ -88,6 +98,9 @@ class RelativeAttention {
 
   // The softmax kernels' layout (lib/compute/row_layout.h); kAuto (the default) follows the device.
   void set_row_layout(RowLayout layout) { row_layout_ = layout; }
+  void set_path(AttentionPath path) { path_ = path; }
+  // Whether the last Forward took the fused path.
+  bool fused() const { return fused_; }
 
  private:
   const cl::Runtime* rt_;
@@ -96,7 +109,13 @@ class RelativeAttention {
   Tensor heads_;  // (3, batch*heads, T, d_head): q, k, v split by head
   Tensor probs_;  // (batch*heads*T, T)
   Tensor table_;  // the table the last Forward used
+  Tensor qkv_;    // the fused path's input (its backward reads q, k, v there)
   RowLayout row_layout_ = RowLayout::kAuto;
+  AttentionPath path_ = AttentionPath::kAuto;
+  bool fused_ = false;
+
+  Tensor FusedForward(Arena& arena, const Tensor& qkv, int batch);
+  Tensor FusedBackward(Arena& arena, const Tensor& d_out, const Tensor& d_table);
 };
 
 }  // namespace silk

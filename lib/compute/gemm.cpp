@@ -97,6 +97,17 @@ bool GemmWeights(const cl::Runtime& rt, const Tensor& x, const Tensor& weight, c
              {bias, relu});
 }
 
+bool GemmWeightGradient(const cl::Runtime& rt, const Tensor& dy, const Tensor& x, float beta,
+                        const Tensor& dweight, const Tensor* dbias) {
+  if (beta != 0.0f && beta != 1.0f)
+    throw Error("GemmWeightGradient: beta must be 0 or 1, not " + std::to_string(beta));
+  gemm_internal::Epilogue sums;
+  sums.a_sums = dbias;
+  sums.accumulate_sums = beta == 1.0f;
+  return Run(rt, Transpose::kYes, Transpose::kNo, 1.0f, dy, x, beta, dweight, false, false, sums) &&
+         dbias;
+}
+
 namespace cl {
 
 const char* GemmBackendName(GemmBackend backend) {

@@ -33,4 +33,12 @@ void GemmBatched(const cl::Runtime& rt, Transpose transpose_a, Transpose transpo
 bool GemmWeights(const cl::Runtime& rt, const Tensor& x, const Tensor& weight, const Tensor& y,
                  const Tensor* bias = nullptr, bool relu = false);
 
+// dW (out, in) = dy^T x + beta dW (dy (rows, out), x (rows, in)): the weight gradient of a
+// Linear layer, Gemm(kYes, kNo, 1, dy, x, beta, dW). With `dbias` (out), the CPU backend also
+// writes the column sums of dy to it (adds them when beta is 1) as it packs dy^T, and returns
+// true; otherwise (no dbias, the clblast backend, or a dy it reads in place) it returns false
+// and the caller sums the columns.
+bool GemmWeightGradient(const cl::Runtime& rt, const Tensor& dy, const Tensor& x, float beta,
+                        const Tensor& dweight, const Tensor* dbias = nullptr);
+
 }  // namespace silk

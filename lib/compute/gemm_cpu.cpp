@@ -47,6 +47,11 @@ constexpr int64_t kMinRowsForCompiledLd = 512;
 // k compute pieces of k side by side.
 constexpr int64_t kMaxChunk = 512;
 constexpr int64_t kSplitTiles = 32;
+// A source with contiguous columns is packed by items of kPackGroupPanels panels' worth of
+// columns, so that an item reads whole cache lines; rows per item kSumRows when it also sums
+// the columns (the row block of linear.cpp's ColumnSum, so db is summed in the same order).
+constexpr int64_t kPackGroupPanels = 8;
+constexpr int64_t kSumRows = 64;
 
 int AsInt(int64_t v, const GemmCall& call) {
   if (v > INT_MAX || v < INT_MIN)
@@ -57,11 +62,29 @@ int AsInt(int64_t v, const GemmCall& call) {
 int64_t CeilDiv(int64_t a, int64_t b) { return (a + b - 1) / b; }
 
 // Packs src(kk, j) = src[offset + kk * s_k + j * s_j] (k x n per batch, batch stride s_b) into
-// `width`-column panels at dst[dst_offset + batch * (panels * k * width) + ...].
+// `width`-column panels at dst[dst_offset + batch * (panels * k * width) + ...]. With `sums_at`
+// (>= 0; s_j == 1, batch 1) it also writes the column sums of src per kSumRows rows to
+// dst[sums_at + block * n + j] (pack_row_panels).
 void Pack(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer& src, int64_t offset,
           int64_t s_k, int64_t s_j, int64_t s_b, int64_t k, int64_t n, int width,
-          const cl::Buffer& dst, int64_t dst_offset) {
+          const cl::Buffer& dst, int64_t dst_offset, int64_t sums_at = -1) {
   const int64_t panels = CeilDiv(n, width);
+  if (s_j == 1) {
+    // Rows per item: the column sums' block (kSumRows) when summing, else 16.
+    const int64_t rows = sums_at >= 0 ? kSumRows : 16;
+    const int64_t groups = CeilDiv(panels, kPackGroupPanels);
+    cl::Kernel kernel = rt.GetKernel("gemm_cpu.cl", "pack_row_panels", kDefines);
+    kernel.SetArgs(src, AsInt(offset, call), AsInt(s_k, call), static_cast<cl_long>(s_b),
+                   AsInt(k, call), AsInt(n, call), width, dst, AsInt(dst_offset, call),
+                   static_cast<cl_long>(panels * k * width), static_cast<int>(kPackGroupPanels),
+                   AsInt(rows, call), dst, AsInt(std::max<int64_t>(sums_at, 0), call),
+                   sums_at >= 0 ? 1 : 0);
+    rt.queue().Enqueue(kernel,
+                       {static_cast<size_t>(groups), static_cast<size_t>(CeilDiv(k, rows)),
+                        static_cast<size_t>(call.batch)},
+                       {1, 1, 1});
+    return;
+  }
   cl::Kernel kernel = rt.GetKernel("gemm_cpu.cl", "pack_panels", kDefines);
   kernel.SetArgs(src, AsInt(offset, call), AsInt(s_k, call), AsInt(s_j, call),
                  static_cast<cl_long>(s_b), AsInt(k, call), AsInt(n, call), width, dst,
@@ -116,10 +139,17 @@ bool CpuGemm(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer* pack
       split ? std::min(CeilDiv(k, kMaxChunk / 2), CeilDiv(kSplitTiles, tiles)) : 1;
   const int64_t part_length = CeilDiv(k, parts);
 
+  // The column sums of a transposed A, block by block as A is packed (scratch offset 0).
+  if (epilogue.bias && epilogue.a_sums)
+    throw Error(call.Shapes() + ": a bias epilogue and column sums in one call");
+  const bool sums = epilogue.a_sums && pack_a && batch == 1 && !split;
+  const int64_t sum_blocks = sums ? CeilDiv(k, kSumRows) : 0;
+  const int64_t sums_floats = sum_blocks * m;
   const int64_t a_floats = pack_a ? batch * blocks * k * kMr : 0;
   const int64_t b_floats = pack_b ? batch * panels * k * kNr : 0;
   const int64_t partial_floats = split ? CeilDiv(k, part_length) * m * n : 0;
-  const int64_t scratch_floats = a_floats + b_floats + partial_floats;
+  const int64_t scratch_floats = sums_floats + a_floats + b_floats + partial_floats;
+  const int64_t a_at = sums_floats, b_at = a_at + a_floats, partial_at = b_at + b_floats;
   cl::Buffer scratch;
   if (scratch_floats > 0) scratch = rt.Scratch(static_cast<size_t>(scratch_floats) * sizeof(float));
 
@@ -131,8 +161,18 @@ bool CpuGemm(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer* pack
   View av, bv;
   if (pack_a) {
     Pack(rt, call, call.a.buffer, call.a.offset, a_k, a_i, call.oa.batch_stride, k, m, kMr, scratch,
-         0);
-    av = {scratch, 0, kMr, 1, k * kMr, blocks * k * kMr};
+         a_at, sums ? 0 : -1);
+    av = {scratch, a_at, kMr, 1, k * kMr, blocks * k * kMr};
+    if (sums) {
+      const Tensor& db = *epilogue.a_sums;
+      if (db.numel() != m || !db.contiguous())
+        throw Error(call.Shapes() + ": column sums " + db.ShapeString() + " for " +
+                    std::to_string(m) + " columns");
+      cl::Kernel finish = rt.GetKernel("linear.cl", "column_sum_final");
+      finish.SetArgs(scratch, db.buffer, db.offset_arg(), AsInt(m, call), AsInt(sum_blocks, call),
+                     epilogue.accumulate_sums ? 1 : 0);
+      rt.Launch1D(finish, static_cast<size_t>(m));
+    }
   } else {
     av = {call.a.buffer, call.a.offset, a_k, a_i, kMr * a_i, call.oa.batch_stride};
   }
@@ -140,8 +180,8 @@ bool CpuGemm(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer* pack
     bv = {*packed_b, 0, kNr, 1, k * kNr, panels * k * kNr};
   } else if (pack_b) {
     Pack(rt, call, call.b.buffer, call.b.offset, b_k, b_j, call.ob.batch_stride, k, n, kNr, scratch,
-         a_floats);
-    bv = {scratch, a_floats, kNr, 1, k * kNr, panels * k * kNr};
+         b_at);
+    bv = {scratch, b_at, kNr, 1, k * kNr, panels * k * kNr};
   } else {
     bv = {call.b.buffer, call.b.offset, b_k, 1, kNr, call.ob.batch_stride};
   }
@@ -182,7 +222,7 @@ bool CpuGemm(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer* pack
     View a_parts = av, b_parts = bv;
     a_parts.batch = part_length * av.step_k;
     b_parts.batch = part_length * bv.step_k;
-    const int64_t partial = a_floats + b_floats;
+    const int64_t partial = partial_at;
     launch(a_parts, b_parts, 0, part_length, full, 0.0f, scratch, partial, n, m * n, 1.0f, false);
     if (rest)
       launch(av, bv, full * part_length, rest, 1, 0.0f, scratch, partial + full * m * n, n, m * n,
@@ -201,7 +241,7 @@ bool CpuGemm(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer* pack
     launch(av, bv, k0, std::min(chunk, k - k0), batch, k0 == 0 ? call.beta : 1.0f, call.c.buffer,
            call.c.offset, call.oc.ld, call.oc.batch_stride, call.alpha, k0 + chunk >= k);
   }
-  return true;
+  return !epilogue.a_sums || sums;
 }
 
 }  // namespace silk::gemm_internal

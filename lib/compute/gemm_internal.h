@@ -28,14 +28,20 @@ struct GemmCall {
 };
 
 void ClblastGemm(const cl::Runtime& rt, const GemmCall& call);
-// The Linear layer's bias (and ReLU) added as C is stored, for GemmWeights.
+// What the CPU backend does beside the product: the Linear layer's bias (and ReLU) added as C
+// is stored (GemmWeights), or the column sums of a transposed A (the bias gradient, the column
+// sums of dy in dW = dy^T x) written or, with accumulate_sums, added to a_sums as A is packed
+// (GemmWeightGradient). A call asks for one of the two.
 struct Epilogue {
   const Tensor* bias = nullptr;
   bool relu = false;
+  const Tensor* a_sums = nullptr;
+  bool accumulate_sums = false;
 };
 
 // `packed_b`, when given, is op(B) already in the CPU kernel's panel layout (CpuPackB). Returns
-// whether `epilogue` was applied (not when k is split across items).
+// whether `epilogue` was applied (the bias not when k is split across items, the sums only when
+// A is packed).
 bool CpuGemm(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer* packed_b = nullptr,
              const Epilogue& epilogue = {});
 // op(B) of `call` (a weight read transposed) packed into a buffer of its own.

@@ -52,10 +52,12 @@ void FinishColumnSum(const cl::Runtime& rt, const cl::Buffer& partial, const Ten
   rt.Launch1D(final_sum, cols);
 }
 
-// dx = dy W and dW (+)= dy^T x: the two GEMMs of every Linear backward.
+// dx = dy W and dW (+)= dy^T x: the two GEMMs of every Linear backward. With `dbias`, also
+// db (+)= the column sums of dy: by the weight gradient's GEMM where the backend can (as it
+// packs dy^T), else by ColumnSum.
 void LinearBackwardGemms(const cl::Runtime& rt, const Tensor& x, const Tensor& weight,
                          const Tensor& dy2, const Tensor* dx, const Tensor& dweight,
-                         bool accumulate) {
+                         const Tensor* dbias, bool accumulate) {
   const float beta = accumulate ? 1.0f : 0.0f;
   if (dx) {
     RequireSameSize(*dx, x, "LinearBackward (dx vs x)");
@@ -64,8 +66,9 @@ void LinearBackwardGemms(const cl::Runtime& rt, const Tensor& x, const Tensor& w
          AsMatrix(*dx, "LinearBackward", "dx"));
   }
   // dW (out, in) = dy^T (out, N) x (N, in)
-  Gemm(rt, Transpose::kYes, Transpose::kNo, 1.0f, dy2, AsMatrix(x, "LinearBackward", "x"), beta,
-       dweight);
+  if (!GemmWeightGradient(rt, dy2, AsMatrix(x, "LinearBackward", "x"), beta, dweight, dbias) &&
+      dbias)
+    ColumnSum(rt, dy2, *dbias, accumulate);
 }
 
 }  // namespace
@@ -129,8 +132,11 @@ void LinearBackward(const cl::Runtime& rt, const Tensor& x, const Tensor& weight
   CheckLinearShapes(x, weight, dy, "LinearBackward", "dy");
   RequireShape(dweight, weight.shape_vector(), "LinearBackward", "dweight");
   const Tensor dy2 = AsMatrix(dy, "LinearBackward", "dy");
-  LinearBackwardGemms(rt, x, weight, dy2, dx, dweight, accumulate);
-  ColumnSum(rt, dy2, dbias, accumulate);
+  RequireContiguous(dbias, "LinearBackward", "dbias");
+  if (dbias.numel() != dy2.cols())
+    throw Error("LinearBackward: dbias " + dbias.ShapeString() + " does not match dy " +
+                dy2.ShapeString());
+  LinearBackwardGemms(rt, x, weight, dy2, dx, dweight, &dbias, accumulate);
 }
 
 void LinearReluBackward(const cl::Runtime& rt, const Tensor& x, const Tensor& weight,
@@ -152,7 +158,7 @@ void LinearReluBackward(const cl::Runtime& rt, const Tensor& x, const Tensor& we
                d_pre2.offset_arg(), partial, rows, cols, kRowsPerBlock, blocks);
   rt.Launch2D(mask, (cols + 7) / 8, blocks);
   FinishColumnSum(rt, partial, dbias, cols, blocks, accumulate);
-  LinearBackwardGemms(rt, x, weight, d_pre2, dx, dweight, accumulate);
+  LinearBackwardGemms(rt, x, weight, d_pre2, dx, dweight, nullptr, accumulate);
 }
 
 }  // namespace silk
