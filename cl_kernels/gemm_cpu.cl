@@ -21,8 +21,8 @@
 // column n. Item (kb, panel, b) packs rows kk = 16 kb .. 16 kb + 15 of one panel. When the source
 // is contiguous along k (s_k == 1, e.g. a weight W (n, k) read as W^T), each of the panel's
 // columns is read as 16 consecutive floats and scattered into the (L1-resident) block.
-__kernel void pack_panels(__global const float* src, int src_off, int s_k, int s_j, long s_b,
-                          int k, int n, int width, __global float* dst, int dst_off, long d_b) {
+__kernel void pack_panels(__global const float* src, int src_off, int s_k, int s_j, long s_b, int k,
+                          int n, int width, __global float* dst, int dst_off, long d_b) {
   const int kb = get_global_id(0), panel = get_global_id(1), b = get_global_id(2);
   const int k0 = kb * 16;
   if (k0 >= k) return;
@@ -67,11 +67,15 @@ __kernel void pack_panels(__global const float* src, int src_off, int s_k, int s
 // same rows, so every cache line of the source is read once. With `sums` (batch 1) the item
 // also writes the sums of its rows, in row order, to partial[partial_off + kb * n + j]: the
 // first pass of a column sum (column_sum_final in linear.cl adds the blocks), so that the bias
-// gradient of a Linear costs no pass over dy of its own.
+// gradient of a Linear costs no pass over dy of its own. With `masked` (batch 1) the source is
+// first masked by a ReLU's output, src(kk, j) = 0 where mask(kk, j) <= 0 (mask, and masked, in
+// src's layout), and the masked values are also written to masked(kk, j): the gradient before a
+// ReLU, packed for the weight gradient and written row-major for the input gradient.
 __kernel void pack_row_panels(__global const float* src, int src_off, int s_k, long s_b, int k,
                               int n, int width, __global float* dst, int dst_off, long d_b,
                               int group_panels, int rows_per_item, __global float* partial,
-                              int partial_off, int sums) {
+                              int partial_off, int sums, __global const float* mask, int mask_off,
+                              __global float* masked, int masked_off, int use_mask) {
   const int group = get_global_id(0), kb = get_global_id(1), b = get_global_id(2);
   const int k0 = kb * rows_per_item;
   const int j0 = group * group_panels * width;
@@ -79,6 +83,8 @@ __kernel void pack_row_panels(__global const float* src, int src_off, int s_k, l
   const int kn = min(rows_per_item, k - k0);
   const int panels = min(group_panels, (n - j0 + width - 1) / width);
   __global const float* s = src + src_off + b * s_b + (long)k0 * s_k + j0;
+  __global const float* y = mask + mask_off + (long)k0 * s_k + j0;
+  __global float* g = masked + masked_off + (long)k0 * s_k + j0;
   __global float* d = dst + dst_off + b * d_b + ((long)(j0 / width) * k + k0) * width;
   for (int p = 0; p < panels; ++p) {
     __global float* panel = d + (long)p * k * width;
@@ -87,16 +93,26 @@ __kernel void pack_row_panels(__global const float* src, int src_off, int s_k, l
       float4 sum = 0.0f;
       if (j0 + j + 4 <= n) {
         for (int t = 0; t < kn; ++t) {
-          const float4 v = vload4(0, s + (long)t * s_k + j);
+          float4 v = vload4(0, s + (long)t * s_k + j);
+          if (use_mask) {
+            v = select((float4)(0.0f), v, isgreater(vload4(0, y + (long)t * s_k + j), 0.0f));
+            vstore4(v, 0, g + (long)t * s_k + j);
+          }
           vstore4(v, 0, panel + t * width + jj);
           sum += v;
         }
       } else {
         for (int t = 0; t < kn; ++t) {
           float4 v = 0.0f;
-          if (j0 + j < n) v.s0 = s[(long)t * s_k + j];
-          if (j0 + j + 1 < n) v.s1 = s[(long)t * s_k + j + 1];
-          if (j0 + j + 2 < n) v.s2 = s[(long)t * s_k + j + 2];
+          const long at = (long)t * s_k + j;
+          if (j0 + j < n) v.s0 = s[at];
+          if (j0 + j + 1 < n) v.s1 = s[at + 1];
+          if (j0 + j + 2 < n) v.s2 = s[at + 2];
+          if (use_mask) {
+            if (j0 + j < n) g[at] = v.s0 = y[at] > 0.0f ? v.s0 : 0.0f;
+            if (j0 + j + 1 < n) g[at + 1] = v.s1 = y[at + 1] > 0.0f ? v.s1 : 0.0f;
+            if (j0 + j + 2 < n) g[at + 2] = v.s2 = y[at + 2] > 0.0f ? v.s2 : 0.0f;
+          }
           vstore4(v, 0, panel + t * width + jj);
           sum += v;
         }
@@ -118,18 +134,19 @@ __kernel void pack_row_panels(__global const float* src, int src_off, int s_k, l
 // op(A)(i, kk) = a[a_off + b * a_b + block * a_p + (i - MR*block) * a_i + kk * a_k]: a row-major
 // or transposed matrix (a_p = MR * a_i), or A packed in MR-wide panels (a_i = 1, a_k = MR,
 // a_p = k_total * MR).
-// op(B)(kk, j) = bm[b_off + b * b_b + panel * b_p + kk * b_k + (j - NR*panel)]: B packed in NR-wide panels (b_k = NR, b_p = k_total * NR) or a row-major B whose n is a multiple
-// of NR read in place (b_k = its row stride, b_p = NR). Rows past m read row m-1 (their results
-// are not stored), so the loop has no tail; columns past n are zero in a packed B and not stored.
-// Item (panel, block, b), or (block, panel, b) with blocks_first, computes C rows MR*block ..
-// +MR-1, columns NR*panel .. +NR-1 of batch b.
-// beta == 0 never reads C. epilogue 1 adds bias[bias_off + j] to every row as C is stored, 2 also
-// applies ReLU (the Linear layer's bias and activation, fused); 0 leaves bias unread.
+// op(B)(kk, j) = bm[b_off + b * b_b + panel * b_p + kk * b_k + (j - NR*panel)]: B packed in NR-wide
+// panels (b_k = NR, b_p = k_total * NR) or a row-major B whose n is a multiple of NR read in place
+// (b_k = its row stride, b_p = NR). Rows past m read row m-1 (their results are not stored), so the
+// loop has no tail; columns past n are zero in a packed B and not stored. Item (panel, block, b),
+// or (block, panel, b) with blocks_first, computes C rows MR*block .. +MR-1, columns NR*panel ..
+// +NR-1 of batch b. beta == 0 never reads C. epilogue 1 adds bias[bias_off + j] to every row as C
+// is stored, 2 also applies ReLU (the Linear layer's bias and activation, fused); 0 leaves bias
+// unread.
 __kernel void gemm_block(int m, int n, int k, float alpha, float beta, __global const float* a,
                          int a_off, int a_i, int a_k, int a_p, long a_b, __global const float* bm,
                          int b_off, int b_k, int b_p, long b_b, __global float* c, int c_off,
-                         int ldc, long c_b, __global const float* bias, int bias_off,
-                         int epilogue, int blocks_first) {
+                         int ldc, long c_b, __global const float* bias, int bias_off, int epilogue,
+                         int blocks_first) {
   // The range's dimension 0 (the one PoCL walks fastest) is the panel, or with blocks_first the
   // block: consecutive items then share the B panel instead of the A strip.
   const int panel = get_global_id(blocks_first ? 1 : 0);
@@ -229,8 +246,8 @@ __kernel void gemm_block(int m, int n, int k, float alpha, float beta, __global 
 // Split k: c[i, j] = alpha * (sum over s < parts of partial[partial_off + (s m + i) n + j])
 // + beta * c[i, j]
 // (beta == 0 never reads c). One item per element.
-__kernel void sum_split_k(__global const float* partial, int partial_off, int parts, int m,
-                          int n, float alpha, float beta, __global float* c, int c_off, int ldc) {
+__kernel void sum_split_k(__global const float* partial, int partial_off, int parts, int m, int n,
+                          float alpha, float beta, __global float* c, int c_off, int ldc) {
   const int j = get_global_id(0), i = get_global_id(1);
   if (i >= m || j >= n) return;
   float sum = 0.0f;

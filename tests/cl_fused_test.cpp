@@ -136,7 +136,10 @@ TEST_P(LinearReluTest, ForwardBackwardMatchReferenceAndFiniteDifferences) {
 INSTANTIATE_TEST_SUITE_P(Shapes, LinearReluTest,
                          ::testing::Values(LinearShape{1, 13, 37}, LinearShape{7, 37, 13},
                                            LinearShape{41, 13, 16}, LinearShape{64, 24, 40},
-                                           LinearShape{130, 16, 8}));
+                                           LinearShape{130, 16, 8},
+                                           // in >= 97: the CPU backend masks dy, writes d_pre
+                                           // and sums it as it packs d_pre^T
+                                           LinearShape{150, 131, 29}, LinearShape{65, 128, 24}));
 
 TEST(LinearRelu, RejectsMismatchedShapes) {
   Tensor x = MakeTensor(Rt(), {7, 13});

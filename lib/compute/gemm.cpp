@@ -108,6 +108,20 @@ bool GemmWeightGradient(const cl::Runtime& rt, const Tensor& dy, const Tensor& x
          dbias;
 }
 
+bool GemmReluWeightGradient(const cl::Runtime& rt, const Tensor& dy, const Tensor& y,
+                            const Tensor& d_pre, const Tensor& x, float beta, const Tensor& dweight,
+                            const Tensor& dbias) {
+  if (beta != 0.0f && beta != 1.0f)
+    throw Error("GemmReluWeightGradient: beta must be 0 or 1, not " + std::to_string(beta));
+  if (rt.gemm_backend() != cl::GemmBackend::kCpu) return false;
+  gemm_internal::Epilogue extras;
+  extras.a_sums = &dbias;
+  extras.accumulate_sums = beta == 1.0f;
+  extras.a_relu_output = &y;
+  extras.a_masked = &d_pre;
+  return Run(rt, Transpose::kYes, Transpose::kNo, 1.0f, dy, x, beta, dweight, false, false, extras);
+}
+
 namespace cl {
 
 const char* GemmBackendName(GemmBackend backend) {

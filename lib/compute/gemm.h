@@ -41,4 +41,13 @@ bool GemmWeights(const cl::Runtime& rt, const Tensor& x, const Tensor& weight, c
 bool GemmWeightGradient(const cl::Runtime& rt, const Tensor& dy, const Tensor& x, float beta,
                         const Tensor& dweight, const Tensor* dbias = nullptr);
 
+// The same for a Linear followed by a ReLU with output y: d_pre = dy where y > 0, dW = d_pre^T x
+// + beta dW, db (+)= the column sums of d_pre, with d_pre written (dy, y, d_pre contiguous, one
+// shape; d_pre may be dy). The CPU backend masks, sums and writes d_pre as it packs and returns
+// true; where it cannot (the clblast backend, a narrow x), nothing is launched and it returns
+// false.
+bool GemmReluWeightGradient(const cl::Runtime& rt, const Tensor& dy, const Tensor& y,
+                            const Tensor& d_pre, const Tensor& x, float beta, const Tensor& dweight,
+                            const Tensor& dbias);
+
 }  // namespace silk

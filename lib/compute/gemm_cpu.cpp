@@ -61,13 +61,22 @@ int AsInt(int64_t v, const GemmCall& call) {
 
 int64_t CeilDiv(int64_t a, int64_t b) { return (a + b - 1) / b; }
 
+// What a pack of a source with contiguous columns also does (pack_row_panels; batch 1): the
+// column sums per kSumRows rows to dst[sums_at + block * n + j] (sums_at >= 0), after masking
+// the source by a ReLU's output and writing the masked values to `masked` (mask given).
+struct PackExtras {
+  int64_t sums_at = -1;
+  const Tensor* mask = nullptr;
+  const Tensor* masked = nullptr;
+};
+
 // Packs src(kk, j) = src[offset + kk * s_k + j * s_j] (k x n per batch, batch stride s_b) into
-// `width`-column panels at dst[dst_offset + batch * (panels * k * width) + ...]. With `sums_at`
-// (>= 0; s_j == 1, batch 1) it also writes the column sums of src per kSumRows rows to
-// dst[sums_at + block * n + j] (pack_row_panels).
+// `width`-column panels at dst[dst_offset + batch * (panels * k * width) + ...], with `extras`
+// (s_j == 1).
 void Pack(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer& src, int64_t offset,
           int64_t s_k, int64_t s_j, int64_t s_b, int64_t k, int64_t n, int width,
-          const cl::Buffer& dst, int64_t dst_offset, int64_t sums_at = -1) {
+          const cl::Buffer& dst, int64_t dst_offset, const PackExtras& extras = {}) {
+  const int64_t sums_at = extras.sums_at;
   const int64_t panels = CeilDiv(n, width);
   if (s_j == 1) {
     // Rows per item: the column sums' block (kSumRows) when summing, else 16.
@@ -78,7 +87,10 @@ void Pack(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer& src, in
                    AsInt(k, call), AsInt(n, call), width, dst, AsInt(dst_offset, call),
                    static_cast<cl_long>(panels * k * width), static_cast<int>(kPackGroupPanels),
                    AsInt(rows, call), dst, AsInt(std::max<int64_t>(sums_at, 0), call),
-                   sums_at >= 0 ? 1 : 0);
+                   sums_at >= 0 ? 1 : 0, extras.mask ? extras.mask->buffer : src,
+                   extras.mask ? extras.mask->offset_arg() : 0,
+                   extras.masked ? extras.masked->buffer : dst,
+                   extras.masked ? extras.masked->offset_arg() : 0, extras.mask ? 1 : 0);
     rt.queue().Enqueue(kernel,
                        {static_cast<size_t>(groups), static_cast<size_t>(CeilDiv(k, rows)),
                         static_cast<size_t>(call.batch)},
@@ -143,6 +155,13 @@ bool CpuGemm(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer* pack
   if (epilogue.bias && epilogue.a_sums)
     throw Error(call.Shapes() + ": a bias epilogue and column sums in one call");
   const bool sums = epilogue.a_sums && pack_a && batch == 1 && !split;
+  if (epilogue.a_relu_output) {
+    if (!sums) return false;  // nothing launched: the caller masks and sums
+    for (const Tensor* t : {epilogue.a_relu_output, epilogue.a_masked}) {
+      if (!t || !t->contiguous() || t->numel() != k * m || call.oa.ld != m)
+        throw Error(call.Shapes() + ": the ReLU mask and the masked A need A's contiguous shape");
+    }
+  }
   const int64_t sum_blocks = sums ? CeilDiv(k, kSumRows) : 0;
   const int64_t sums_floats = sum_blocks * m;
   const int64_t a_floats = pack_a ? batch * blocks * k * kMr : 0;
@@ -161,7 +180,7 @@ bool CpuGemm(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer* pack
   View av, bv;
   if (pack_a) {
     Pack(rt, call, call.a.buffer, call.a.offset, a_k, a_i, call.oa.batch_stride, k, m, kMr, scratch,
-         a_at, sums ? 0 : -1);
+         a_at, {sums ? 0 : -1, epilogue.a_relu_output, epilogue.a_masked});
     av = {scratch, a_at, kMr, 1, k * kMr, blocks * k * kMr};
     if (sums) {
       const Tensor& db = *epilogue.a_sums;

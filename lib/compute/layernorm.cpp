@@ -89,15 +89,13 @@ void LayerNormBackward(const cl::Runtime& rt, const Tensor& x, const Tensor& gai
   const int rows_per_block = group ? kRowsPerBlockGpu : kRowsPerBlock;
   const int blocks = (rows + rows_per_block - 1) / rows_per_block;
   const cl::Buffer partial = rt.Scratch(2 * static_cast<size_t>(blocks) * cols * sizeof(float));
-  cl::Kernel k = rt.GetKernel(
-      kFile,
-      group ? "layernorm_backward_params_partial_group" : "layernorm_backward_params_partial");
+  cl::Kernel k = rt.GetKernel(kFile, group ? "layernorm_backward_params_partial_group"
+                                           : "layernorm_backward_params_partial");
   k.SetArgs(x.buffer, x.offset_arg(), mean.buffer, mean.offset_arg(), rstd.buffer,
             rstd.offset_arg(), dy.buffer, dy.offset_arg(), partial, rows, cols, rows_per_block,
             blocks);
   rt.Launch2D(k, group ? cols : (cols + 7) / 8, blocks);
-  cl::Kernel final_sum =
-      rt.GetKernel(kFile, "layernorm_backward_params_final");
+  cl::Kernel final_sum = rt.GetKernel(kFile, "layernorm_backward_params_final");
   final_sum.SetArgs(partial, dgain.buffer, dgain.offset_arg(), dbias.buffer, dbias.offset_arg(),
                     cols, blocks, static_cast<int>(accumulate));
   rt.Launch1D(final_sum, cols);

@@ -52,6 +52,15 @@ void FinishColumnSum(const cl::Runtime& rt, const cl::Buffer& partial, const Ten
   rt.Launch1D(final_sum, cols);
 }
 
+// dx (N, in) (+)= dy (N, out) W (out, in), when dx is asked for.
+void InputGradient(const cl::Runtime& rt, const Tensor& x, const Tensor& weight,
+                   const Tensor& dy2, const Tensor* dx, bool accumulate) {
+  if (!dx) return;
+  RequireSameSize(*dx, x, "LinearBackward (dx vs x)");
+  Gemm(rt, Transpose::kNo, Transpose::kNo, 1.0f, dy2, weight, accumulate ? 1.0f : 0.0f,
+       AsMatrix(*dx, "LinearBackward", "dx"));
+}
+
 // dx = dy W and dW (+)= dy^T x: the two GEMMs of every Linear backward. With `dbias`, also
 // db (+)= the column sums of dy: by the weight gradient's GEMM where the backend can (as it
 // packs dy^T), else by ColumnSum.
@@ -59,12 +68,7 @@ void LinearBackwardGemms(const cl::Runtime& rt, const Tensor& x, const Tensor& w
                          const Tensor& dy2, const Tensor* dx, const Tensor& dweight,
                          const Tensor* dbias, bool accumulate) {
   const float beta = accumulate ? 1.0f : 0.0f;
-  if (dx) {
-    RequireSameSize(*dx, x, "LinearBackward (dx vs x)");
-    // dx (N, in) = dy (N, out) W (out, in)
-    Gemm(rt, Transpose::kNo, Transpose::kNo, 1.0f, dy2, weight, beta,
-         AsMatrix(*dx, "LinearBackward", "dx"));
-  }
+  InputGradient(rt, x, weight, dy2, dx, accumulate);
   // dW (out, in) = dy^T (out, N) x (N, in)
   if (!GemmWeightGradient(rt, dy2, AsMatrix(x, "LinearBackward", "x"), beta, dweight, dbias) &&
       dbias)
@@ -150,6 +154,12 @@ void LinearReluBackward(const cl::Runtime& rt, const Tensor& x, const Tensor& we
   const Tensor dy2 = AsMatrix(dy, "LinearReluBackward", "dy");
   const Tensor d_pre2 = AsMatrix(d_pre, "LinearReluBackward", "d_pre");
   CheckBias(dy2, dbias, "LinearReluBackward");
+  // The CPU backend masks dy and sums d_pre's columns as it packs d_pre^T for dW.
+  if (GemmReluWeightGradient(rt, dy2, y2, d_pre2, AsMatrix(x, "LinearReluBackward", "x"),
+                             accumulate ? 1.0f : 0.0f, dweight, dbias)) {
+    InputGradient(rt, x, weight, d_pre2, dx, accumulate);
+    return;
+  }
   const int rows = static_cast<int>(dy2.rows()), cols = static_cast<int>(dy2.cols());
   const int blocks = (rows + kRowsPerBlock - 1) / kRowsPerBlock;
   const cl::Buffer partial = rt.Scratch(static_cast<size_t>(blocks) * cols * sizeof(float));
