@@ -35,15 +35,29 @@ __kernel __attribute__((reqd_work_group_size(SUMSQ_GROUP, 1, 1))) void sum_squar
   // (one search per item, not per element).
   const uint per_item = (total + get_global_size(0) - 1) / get_global_size(0);
   const uint k0 = get_global_id(0) * per_item, k1 = min(total, k0 + per_item);
+  // Segment by segment, 16 elements at a time (a vector FMA, not one scalar step per element),
+  // then the rest of the segment one by one.
+  float16 acc16 = 0.0f;
   float acc = 0.0f;
   if (k0 < k1) {
     uint s = FindSegment(starts, segments, k0);
-    for (uint k = k0; k < k1; ++k) {
+    for (uint k = k0; k < k1;) {
       while (k >= starts[s + 1]) ++s;
-      const float g = grads[grad_offsets[s] + (k - starts[s])];
-      acc += g * g;
+      const uint end = min(k1, starts[s + 1]);
+      __global const float* g = grads + grad_offsets[s] + (k - starts[s]);
+      const uint n = end - k, vectors = n / 16;
+      for (uint v = 0; v < vectors; ++v) {
+        const float16 x = vload16(v, g);
+        acc16 = fma(x, x, acc16);
+      }
+      for (uint i = vectors * 16; i < n; ++i) acc += g[i] * g[i];
+      k = end;
     }
   }
+  const float8 s8 = acc16.lo + acc16.hi;
+  const float4 s4 = s8.lo + s8.hi;
+  const float2 s2 = s4.lo + s4.hi;
+  acc += s2.x + s2.y;
   const float group_total = group_sum(acc, scratch);
   if (lid == 0) partials[partial_offset + get_group_id(0)] = group_total;
 }
