@@ -69,6 +69,13 @@ TEST(CliBench, TinyJsonHasEveryMeasurement) {
   EXPECT_GT(fill_1, 0.0);
   EXPECT_GT(fill_batch, 0.0);
   EXPECT_EQ(j.at("fill_batch_windows"), 64);
+  // The minimum of the same repeats (what bench/compare sets against PyTorch's minimum).
+  for (const char* name : {"forward", "train_step", "fill_1", "fill_batch"}) {
+    const double median = j.at(std::string(name) + "_seconds");
+    const double minimum = j.at(std::string(name) + "_min_seconds");
+    EXPECT_GT(minimum, 0.0) << name;
+    EXPECT_LE(minimum, median) << name;
+  }
   EXPECT_NEAR(j.at("train_samples_per_second").get<double>(), 64 / train, 1e-6 * (64 / train));
 
   // Parameters as counted by torch_reference.py for tiny (J = 22): inp 404*64+64, relpos

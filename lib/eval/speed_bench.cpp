@@ -34,9 +34,14 @@ double Median(std::vector<double> values) {
   return n % 2 ? values[n / 2] : 0.5 * (values[n / 2 - 1] + values[n / 2]);
 }
 
-// One warm-up call, then the median over `repeats` of (time of `inner` calls + Finish) / inner.
+struct Timing {
+  double median, minimum;
+};
+
+// One warm-up call, then the median and the minimum over `repeats` of (time of `inner` calls +
+// Finish) / inner.
 template <typename F>
-double MedianSeconds(const cl::Runtime& rt, int repeats, int inner, F&& run) {
+Timing TimeRepeats(const cl::Runtime& rt, int repeats, int inner, F&& run) {
   run();
   rt.Finish();
   std::vector<double> times;
@@ -46,7 +51,12 @@ double MedianSeconds(const cl::Runtime& rt, int repeats, int inner, F&& run) {
     rt.Finish();
     times.push_back(std::chrono::duration<double>(Clock::now() - start).count() / inner);
   }
-  return Median(times);
+  return {Median(times), *std::min_element(times.begin(), times.end())};
+}
+
+template <typename F>
+double MedianSeconds(const cl::Runtime& rt, int repeats, int inner, F&& run) {
+  return TimeRepeats(rt, repeats, inner, run).median;
 }
 
 std::vector<float> RandomValues(int64_t n, std::mt19937& rng) {
@@ -262,13 +272,15 @@ BenchResult RunBench(const BenchOptions& options) {
   const float normaliser = static_cast<float>(rows * c.d_out);
 
   if (Wanted(options, "forward")) {
-    result.forward_seconds = MedianSeconds(rt, options.repeats, 1, [&] {
+    const Timing t = TimeRepeats(rt, options.repeats, 1, [&] {
       arena.Reset();
       model.Forward(arena, x, options.batch, options.frames);
     });
+    result.forward_seconds = t.median;
+    result.forward_min_seconds = t.minimum;
   }
   if (Wanted(options, "train")) {
-    result.train_step_seconds = MedianSeconds(rt, options.repeats, 1, [&] {
+    const Timing t = TimeRepeats(rt, options.repeats, 1, [&] {
       arena.Reset();
       const Tensor y = model.Forward(arena, x, options.batch, options.frames);
       L1LossForward(rt, y, targets, nullptr, normaliser, loss);
@@ -277,13 +289,15 @@ BenchResult RunBench(const BenchOptions& options) {
       model.Backward(arena, dy);
       optimiser.Step(1e-4f);
     });
+    result.train_step_seconds = t.median;
+    result.train_step_min_seconds = t.minimum;
   }
   if (Wanted(options, "fill")) {
     auto fill = [&](int windows) {
       const int64_t n = int64_t{windows} * frames;
       const Tensor in = TensorOver(inputs.buffer, 0, {n, c.d_in});
       const std::vector<float> host = RandomValues(n * c.d_in, rng);
-      return MedianSeconds(rt, options.repeats, 1, [&] {
+      return TimeRepeats(rt, options.repeats, 1, [&] {
         arena.Reset();
         Upload(rt, in, host);
         const Tensor y = model.Forward(arena, in, windows, options.frames);
@@ -292,8 +306,11 @@ BenchResult RunBench(const BenchOptions& options) {
       });
     };
     rt.set_weights_frozen(true);  // as silk fill: the weights are packed once
-    result.fill_1_seconds = fill(1);
-    result.fill_batch_seconds = fill(kFillBatchWindows);
+    const Timing one = fill(1), many = fill(kFillBatchWindows);
+    result.fill_1_seconds = one.median;
+    result.fill_1_min_seconds = one.minimum;
+    result.fill_batch_seconds = many.median;
+    result.fill_batch_min_seconds = many.minimum;
     rt.set_weights_frozen(false);
   }
   result.arena_reserved_bytes = static_cast<int64_t>(arena.reserved_bytes());
@@ -340,7 +357,9 @@ nlohmann::json BenchJson(const BenchResult& r) {
       {"params", r.parameter_count},
       {"gemm", gemms},
       {"forward_seconds", seconds(r.forward_seconds)},
+      {"forward_min_seconds", seconds(r.forward_min_seconds)},
       {"train_step_seconds", seconds(r.train_step_seconds)},
+      {"train_step_min_seconds", seconds(r.train_step_min_seconds)},
       {"train_samples_per_second",
        r.train_step_seconds > 0 ? nlohmann::json(r.train_samples_per_second()) : nullptr},
       {"train_step_gemm_gflop", r.train_step_gemm_flops * 1e-9},
@@ -349,8 +368,10 @@ nlohmann::json BenchJson(const BenchResult& r) {
            ? nlohmann::json(r.train_step_gemm_flops * 1e-9 / r.train_step_seconds)
            : nullptr},
       {"fill_1_seconds", seconds(r.fill_1_seconds)},
+      {"fill_1_min_seconds", seconds(r.fill_1_min_seconds)},
       {"fill_batch_windows", r.fill_batch_windows},
       {"fill_batch_seconds", seconds(r.fill_batch_seconds)},
+      {"fill_batch_min_seconds", seconds(r.fill_batch_min_seconds)},
       {"memory",
        {{"arena_reserved_bytes", r.arena_reserved_bytes},
         {"arena_high_water_bytes", r.arena_high_water_bytes},
@@ -372,7 +393,7 @@ std::string BenchTable(const BenchResult& r) {
                 static_cast<long long>(r.parameter_count));
   out << line;
   std::snprintf(line, sizeof line,
-                "device %s / %s; batch %d x %d frames; median of %d after a warm-up\n\n",
+                "device %s / %s; batch %d x %d frames; median (and minimum) of %d after a warm-up\n\n",
                 r.platform_name.c_str(), r.device_name.c_str(), r.options.batch, r.options.frames,
                 r.options.repeats);
   out << line;
@@ -404,23 +425,24 @@ std::string BenchTable(const BenchResult& r) {
       out << " " << b << " " << Milliseconds(step_seconds[b]);
     out << "\n\n";
   }
-  auto row = [&](const char* what, double seconds, const std::string& extra = "") {
+  auto row = [&](const char* what, double seconds, double minimum,
+                 const std::string& extra = "") {
     if (seconds < 0) return;
-    std::snprintf(line, sizeof line, "%-26s %14s  %s\n", what, Milliseconds(seconds).c_str(),
-                  extra.c_str());
+    std::snprintf(line, sizeof line, "%-26s %14s  (min %s)  %s\n", what,
+                  Milliseconds(seconds).c_str(), Milliseconds(minimum).c_str(), extra.c_str());
     out << line;
   };
-  row("forward", r.forward_seconds);
+  row("forward", r.forward_seconds, r.forward_min_seconds);
   if (r.train_step_seconds > 0) {
     char extra[96];
     std::snprintf(extra, sizeof extra, "%.0f samples/s, %.1f GFLOP/s of GEMM work",
                   r.train_samples_per_second(),
                   r.train_step_gemm_flops * 1e-9 / r.train_step_seconds);
-    row("train step", r.train_step_seconds, extra);
+    row("train step", r.train_step_seconds, r.train_step_min_seconds, extra);
   }
-  row("fill, 1 window", r.fill_1_seconds);
+  row("fill, 1 window", r.fill_1_seconds, r.fill_1_min_seconds);
   const std::string fill_batch = "fill, " + std::to_string(r.fill_batch_windows) + " windows";
-  row(fill_batch.c_str(), r.fill_batch_seconds);
+  row(fill_batch.c_str(), r.fill_batch_seconds, r.fill_batch_min_seconds);
   if (r.parameter_count > 0) {
     std::snprintf(line, sizeof line,
                   "peak device memory %s (arena %s reserved, %s high water; parameters + "

@@ -63,11 +63,15 @@ struct BenchResult {
   std::string clblast_tuning;
   int64_t parameter_count = 0;
   std::vector<GemmMeasurement> gemms;
-  // Negative when the section was not run.
+  // Medians of the repeats; negative when the section was not run.
   double forward_seconds = -1;     // batch x frames, input already on the device
   double train_step_seconds = -1;  // forward + L1 loss + backward + AdamW step
   double fill_1_seconds = -1;      // 1 window: upload + forward + download
   double fill_batch_seconds = -1;  // `fill_batch_windows` windows the same way
+  // The minimum of the same repeats: the statistic the PyTorch reference reports, which
+  // bench/compare sets against it.
+  double forward_min_seconds = -1, train_step_min_seconds = -1, fill_1_min_seconds = -1,
+         fill_batch_min_seconds = -1;
   int fill_batch_windows = 64;
   // Device memory: the arena's reserved bytes + parameters, gradients and the two Adam moments
   // (4 floats per parameter) + the input/target/loss buffers of the benchmark.
