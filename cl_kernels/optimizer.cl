@@ -86,26 +86,44 @@ __kernel void adamw_step(__global float* values, __global const float* grads, __
                          const float max_norm, const float beta1, const float beta2,
                          const float eps, const float decay_factor, const float step_size,
                          const float bias2_sqrt) {
-  // Item i updates elements [ADAMW_CHUNK i, ADAMW_CHUNK (i + 1)), walking the segments.
+  // Item i updates elements [ADAMW_CHUNK i, ADAMW_CHUNK (i + 1)), segment by segment: 16
+  // elements at a time (the same arithmetic on float16 vectors), then the segment's rest one by
+  // one.
   const uint k0 = get_global_id(0) * ADAMW_CHUNK;
   if (k0 >= total) return;
   const uint k1 = min(total, k0 + ADAMW_CHUNK);
   float clip = 1.0f;
   if (max_norm > 0.0f) clip = fmin(1.0f, max_norm / (sqrt(sum_sq[0]) + 1e-6f));
   uint s = FindSegment(starts, segments, k0);
-  for (uint k = k0; k < k1; ++k) {
+  for (uint k = k0; k < k1;) {
     while (k >= starts[s + 1]) ++s;
-    const uint local_index = k - starts[s];
-    const float g = grads[grad_offsets[s] + local_index] * clip;
-    const uint st = state_offset + k;
-    float mk = m[st];
-    mk += (1.0f - beta1) * (g - mk);
-    const float vk = beta2 * v[st] + (1.0f - beta2) * g * g;
-    m[st] = mk;
-    v[st] = vk;
-    const uint vi = value_offsets[s] + local_index;
-    float p = values[vi];
-    if (decays[s]) p *= decay_factor;
-    values[vi] = p - step_size * mk / (sqrt(vk) / bias2_sqrt + eps);
+    const uint end = min(k1, starts[s + 1]), n = end - k, local_index = k - starts[s];
+    __global const float* gs = grads + grad_offsets[s] + local_index;
+    __global float* ps = values + value_offsets[s] + local_index;
+    __global float* ms = m + state_offset + k;
+    __global float* vs = v + state_offset + k;
+    const float decay = decays[s] ? decay_factor : 1.0f;
+    const uint vectors = n / 16;
+    for (uint u = 0; u < vectors; ++u) {
+      const float16 g = vload16(u, gs) * clip;
+      float16 mk = vload16(u, ms);
+      mk += (1.0f - beta1) * (g - mk);
+      const float16 vk = beta2 * vload16(u, vs) + (1.0f - beta2) * g * g;
+      vstore16(mk, u, ms);
+      vstore16(vk, u, vs);
+      const float16 p = vload16(u, ps) * decay;
+      vstore16(p - step_size * mk / (sqrt(vk) / bias2_sqrt + eps), u, ps);
+    }
+    for (uint i = vectors * 16; i < n; ++i) {
+      const float g = gs[i] * clip;
+      float mk = ms[i];
+      mk += (1.0f - beta1) * (g - mk);
+      const float vk = beta2 * vs[i] + (1.0f - beta2) * g * g;
+      ms[i] = mk;
+      vs[i] = vk;
+      const float p = ps[i] * decay;
+      ps[i] = p - step_size * mk / (sqrt(vk) / bias2_sqrt + eps);
+    }
+    k = end;
   }
 }

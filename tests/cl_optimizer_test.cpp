@@ -190,6 +190,50 @@ INSTANTIATE_TEST_SUITE_P(
                       Scenario{true, 0.01f, 1.0f, 0.05f, "flat_decay_unclipped"}),
     [](const ::testing::TestParamInfo<Scenario>& info) { return std::string(info.param.name); });
 
+// Tensors long enough for the kernels' vector loops (16 elements at a time), split across items
+// mid-tensor (the update's items of 4096 elements on CPU devices, the norm's per-item ranges).
+TEST(AdamW, LongTensorsMatchTorchAdamW) {
+  const std::vector<Shape> shapes = {{130, 177}, {33}, {4099}, {5003, 7}};
+  AdamWOptions options;
+  options.weight_decay = 0.01f;
+  options.max_grad_norm = 1.0f;
+  std::vector<Tensor> values, grads;
+  std::vector<RefParam> ref;
+  std::vector<AdamW::Parameter> parameters;
+  for (size_t k = 0; k < shapes.size(); ++k) {
+    values.push_back(MakeTensor(Rt(), shapes[k]));
+    grads.push_back(MakeTensor(Rt(), shapes[k]));
+    const std::vector<float> init =
+        test::RandomVector(static_cast<size_t>(DeviceParams::Numel(shapes[k])), 300 + k);
+    Upload(Rt(), values[k], init);
+    ref.push_back({ToDouble(init), Vec(init.size(), 0.0), Vec(init.size(), 0.0), k % 2 == 0});
+    parameters.push_back({values[k], grads[k], k % 2 == 0});
+  }
+  AdamW adamw(Rt(), parameters, options);
+  for (int step = 1; step <= 3; ++step) {
+    std::vector<Vec> g;
+    for (size_t k = 0; k < shapes.size(); ++k) {
+      std::vector<float> h =
+          test::RandomVector(static_cast<size_t>(DeviceParams::Numel(shapes[k])), 2000 * step + k);
+      for (float& x : h) x *= 0.01f;  // norm ~1.4: clipped
+      Upload(Rt(), grads[k], h);
+      g.push_back(ToDouble(h));
+    }
+    const double norm = ReferenceStep(ref, g, 0.02, step, options);
+    adamw.Step(0.02f);
+    EXPECT_NEAR(adamw.LastGradientNorm(), norm, 1e-5 * norm);
+    Vec got, want;
+    for (size_t k = 0; k < shapes.size(); ++k) {
+      const Vec v = ToDouble(Download(Rt(), values[k]));
+      got.insert(got.end(), v.begin(), v.end());
+      want.insert(want.end(), ref[k].value.begin(), ref[k].value.end());
+    }
+    const double e = ScaledError(got, want);
+    test::Report("adamw long tensors step " + std::to_string(step), e);
+    EXPECT_LE(e, 1e-6);
+  }
+}
+
 // Runs `steps` steps from fixed values on fresh parameters; returns the values.
 std::vector<float> RunSteps(int steps, std::vector<float>* m_out = nullptr) {
   DeviceParams dev(false);

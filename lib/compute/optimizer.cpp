@@ -12,8 +12,11 @@ constexpr const char* kFile = "optimizer.cl";
 constexpr size_t kSumSquaresGroup = 256;  // SUMSQ_GROUP in optimizer.cl
 constexpr size_t kSumSquaresGroups = 64;  // work-groups per parameter group (fixed: deterministic)
 // Elements per work-item of adamw_step (one segment search per item instead of per element).
-constexpr size_t kAdamwChunk = 16;
-const std::string kDefines = "#define ADAMW_CHUNK " + std::to_string(kAdamwChunk) + "\n";
+// Elements per adamw_step item. CPU devices: one item per work-group, enough elements for its
+// vector loop and still hundreds of items for the small preset's 3.3 M parameters (16 per item
+// in groups of 256 took 11 ms of a small step, 4096 in groups of 1: see docs/performance.md).
+// GPUs: 16 per item in groups of 256, many items.
+constexpr size_t kCpuAdamwChunk = 4096, kGpuAdamwChunk = 16;
 
 template <typename T>
 cl::Buffer UploadVector(const cl::Runtime& rt, const std::vector<T>& host) {
@@ -39,7 +42,10 @@ double NoamLearningRate(double factor, int d_model, int64_t step, int64_t warmup
 }
 
 AdamW::AdamW(const cl::Runtime& rt, std::vector<Parameter> parameters, AdamWOptions options)
-    : rt_(&rt), options_(options) {
+    : rt_(&rt),
+      options_(options),
+      chunk_(rt.device().type == "CPU" ? kCpuAdamwChunk : kGpuAdamwChunk),
+      defines_("#define ADAMW_CHUNK " + std::to_string(chunk_) + "\n") {
   if (parameters.empty()) throw Error("AdamW: no parameters");
   struct Pending {
     cl::Buffer values, grads;
@@ -107,14 +113,14 @@ void AdamW::Step(float lr) {
   ++step_;
   const float max_norm = options_.max_grad_norm;
   {
-    cl::Kernel partial = rt.GetKernel(kFile, "sum_squares_partial", kDefines);
+    cl::Kernel partial = rt.GetKernel(kFile, "sum_squares_partial", defines_);
     for (size_t gi = 0; gi < groups_.size(); ++gi) {
       const Group& g = groups_[gi];
       partial.SetArgs(g.grads, g.starts, g.grad_offsets, g.segments, g.total, partials_,
                       static_cast<cl_uint>(gi * kSumSquaresGroups));
       rt.LaunchGroups(partial, kSumSquaresGroups, kSumSquaresGroup);
     }
-    cl::Kernel final_sum = rt.GetKernel(kFile, "sum_partials", kDefines);
+    cl::Kernel final_sum = rt.GetKernel(kFile, "sum_partials", defines_);
     final_sum.SetArgs(partials_, static_cast<cl_uint>(groups_.size() * kSumSquaresGroups),
                       sum_squares_);
     rt.LaunchGroups(final_sum, 1, kSumSquaresGroup);
@@ -127,12 +133,16 @@ void AdamW::Step(float lr) {
   const float bias2_sqrt = static_cast<float>(std::sqrt(bias2));
   const float decay_factor =
       static_cast<float>(1.0 - static_cast<double>(lr) * options_.weight_decay);
-  cl::Kernel update = rt.GetKernel(kFile, "adamw_step", kDefines);
+  cl::Kernel update = rt.GetKernel(kFile, "adamw_step", defines_);
   for (const Group& g : groups_) {
     update.SetArgs(g.values, g.grads, m_, v_, g.starts, g.value_offsets, g.grad_offsets, g.decays,
                    g.segments, g.total, g.state_offset, sum_squares_, max_norm, options_.beta1,
                    options_.beta2, options_.eps, decay_factor, step_size, bias2_sqrt);
-    rt.Launch1D(update, (g.total + kAdamwChunk - 1) / kAdamwChunk);
+    const size_t items = (g.total + chunk_ - 1) / chunk_;
+    if (chunk_ == kCpuAdamwChunk)
+      rt.LaunchGroups(update, items, 1);
+    else
+      rt.Launch1D(update, items);
   }
 }
 

@@ -82,6 +82,8 @@ class AdamW {
   cl::Buffer m_, v_;
   cl::Buffer partials_;  // kSumSquaresGroups per group
   cl::Buffer sum_squares_;
+  size_t chunk_;         // elements per adamw_step item (by device type)
+  std::string defines_;  // the kernels' #defines (ADAMW_CHUNK)
 };
 
 }  // namespace silk
