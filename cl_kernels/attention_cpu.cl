@@ -39,10 +39,41 @@ float horizontal_sum(float16 v) {
   return s2.x + s2.y;
 }
 
+// z (the row's JV vectors of q.k + q.R, unscaled; lanes past key T - 1 anything) becomes its
+// softmax probabilities, written to row[0 .. KW) (0 past key T - 1).
+void softmax_row(float16* z, const int length, const float scale, __global float* row) {
+  const int16 lane = (int16)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  float16 m = (float16)(-INFINITY);
+#pragma unroll
+  for (int u = 0; u < JV; ++u) {
+    z[u] = select((float16)(-INFINITY), z[u] * scale, lane + 16 * u < (int16)(length));
+    m = fmax(m, z[u]);
+  }
+  const float row_max = horizontal_max(m);
+  float16 s = 0.0f;
+#pragma unroll
+  for (int u = 0; u < JV; ++u) {
+    z[u] = exp(z[u] - row_max);  // 0 past key T - 1
+    s += z[u];
+  }
+  const float inv = 1.0f / horizontal_sum(s);
+#pragma unroll
+  for (int u = 0; u < JV; ++u) vstore16(z[u] * inv, u, row);
+}
+
+// row[0 .. T) to dst: whole vectors, then the rest.
+void copy_row(__global const float* row, const int length, __global float* dst) {
+  const int vectors = length / 16;
+  for (int u = 0; u < vectors; ++u) vstore16(vload16(u, row), u, dst);
+  for (int j = vectors * 16; j < length; ++j) dst[j] = row[j];
+}
+
 // Item b * heads + h: probs rows (b*H + h)*T + i (the layout of attention.cl) and out rows
 // b*T + i, columns h*DH .. h*DH + DH - 1.
 //   probs(i, j) = softmax_j((q_i . k_j + q_i . R[j - i + T - 1]) * scale)
 //   out_i = sum_j probs(i, j) v_j
+// Query rows go two at a time (i0 and i1 = i0 + 1, or i0 again for the last of an odd T),
+// sharing each load of k and v.
 __kernel void attention_forward_fused(__global const float* qkv, int qkv_off,
                                       __global const float* rt, int rt_off, __global float* probs,
                                       int probs_off, __global float* out, int out_off,
@@ -58,54 +89,53 @@ __kernel void attention_forward_fused(__global const float* qkv, int qkv_off,
   __global float* p = probs + probs_off + (long)item * length * length;
   __global float* o = out + out_off + (long)b * length * d + h * DH;
   // The item's scratch (in cache; private arrays made PoCL split every vector load): k
-  // transposed, kt[e * KW + j] (zero past key T - 1), and one row of probabilities.
-  __global float* kt = scratch + scratch_off + (long)item * (DH + 1) * KW;
-  __global float* row = kt + DH * KW;
+  // transposed, kt[e * KW + j] (zero past key T - 1), and two rows of probabilities.
+  __global float* kt = scratch + scratch_off + (long)item * (DH + 2) * KW;
+  __global float* row0 = kt + DH * KW;
+  __global float* row1 = row0 + KW;
   for (int e = 0; e < DH; ++e)
     for (int j = 0; j < KW; ++j) kt[e * KW + j] = j < length ? k[(long)j * ld + e] : 0.0f;
-  const int16 lane = (int16)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-  for (int i = 0; i < length; ++i) {
-    __global const float* qi = q + (long)i * ld;
-    __global const float* ri = rt + rt_off + (length - 1 - i);
-    float16 z[JV];
+  for (int i0 = 0; i0 < length; i0 += 2) {
+    const int i1 = min(i0 + 1, length - 1);
+    __global const float* q0 = q + (long)i0 * ld;
+    __global const float* q1 = q + (long)i1 * ld;
+    __global const float* r0 = rt + rt_off + (length - 1 - i0);
+    __global const float* r1 = rt + rt_off + (length - 1 - i1);
+    float16 z0[JV], z1[JV];
 #pragma unroll
-    for (int u = 0; u < JV; ++u) z[u] = 0.0f;
+    for (int u = 0; u < JV; ++u) z0[u] = z1[u] = 0.0f;
     for (int e = 0; e < DH; ++e) {
-      const float16 qe = (float16)(qi[e]);
+      const float16 a0 = (float16)(q0[e]), a1 = (float16)(q1[e]);
 #pragma unroll
-      for (int u = 0; u < JV; ++u)
-        // Two FMAs, not one of a sum: each loaded vector goes straight into an FMA (the sum of
-        // two loads made PoCL split both into 2-float pieces).
-        z[u] = fma(qe, vload16(u, ri + e * rtw), fma(qe, vload16(u, kt + e * KW), z[u]));
+      for (int u = 0; u < JV; ++u) {
+        // Loaded vectors go straight into FMAs (a sum of two loads made PoCL split both into
+        // 2-float pieces).
+        const float16 kv = vload16(u, kt + e * KW);
+        z0[u] = fma(a0, vload16(u, r0 + e * rtw), fma(a0, kv, z0[u]));
+        z1[u] = fma(a1, vload16(u, r1 + e * rtw), fma(a1, kv, z1[u]));
+      }
     }
-    float16 m = (float16)(-INFINITY);
+    softmax_row(z0, length, scale, row0);
+    softmax_row(z1, length, scale, row1);
+    copy_row(row0, length, p + (long)i0 * length);
+    copy_row(row1, length, p + (long)i1 * length);
+    float16 acc0[EV], acc1[EV];
 #pragma unroll
-    for (int u = 0; u < JV; ++u) {
-      z[u] = select((float16)(-INFINITY), z[u] * scale, lane + 16 * u < (int16)(length));
-      m = fmax(m, z[u]);
-    }
-    const float row_max = horizontal_max(m);
-    float16 s = 0.0f;
-#pragma unroll
-    for (int u = 0; u < JV; ++u) {
-      z[u] = exp(z[u] - row_max);  // 0 past key T - 1
-      s += z[u];
-    }
-    const float inv = 1.0f / horizontal_sum(s);
-#pragma unroll
-    for (int u = 0; u < JV; ++u) vstore16(z[u] * inv, u, row);
-    __global float* pi = p + (long)i * length;
-    for (int j = 0; j < length; ++j) pi[j] = row[j];
-    float16 acc[EV];
-#pragma unroll
-    for (int w = 0; w < EV; ++w) acc[w] = 0.0f;
+    for (int w = 0; w < EV; ++w) acc0[w] = acc1[w] = 0.0f;
     for (int j = 0; j < length; ++j) {
-      const float16 pj = (float16)(row[j]);
+      const float16 p0 = (float16)(row0[j]), p1 = (float16)(row1[j]);
 #pragma unroll
-      for (int w = 0; w < EV; ++w) acc[w] = fma(pj, vload16(w, v + (long)j * ld), acc[w]);
+      for (int w = 0; w < EV; ++w) {
+        const float16 vj = vload16(w, v + (long)j * ld);
+        acc0[w] = fma(p0, vj, acc0[w]);
+        acc1[w] = fma(p1, vj, acc1[w]);
+      }
     }
 #pragma unroll
-    for (int w = 0; w < EV; ++w) vstore16(acc[w], w, o + (long)i * d);
+    for (int w = 0; w < EV; ++w) {
+      vstore16(acc0[w], w, o + (long)i0 * d);
+      vstore16(acc1[w], w, o + (long)i1 * d);
+    }
   }
 }
 
@@ -144,6 +174,7 @@ __kernel void attention_backward_fused(
     __global float* dv = dq + 2 * d;
     for (int e = 0; e < DH; ++e)
       for (int j = 0; j < KW; ++j) vt[e * KW + j] = j < length ? v[(long)j * ld + e] : 0.0f;
+    for (int j = length; j < KW; ++j) row[j] = 0.0f;
     for (int i = 0; i < length; ++i) {
       __global const float* gi = g + (long)i * d;
       float16 dp[JV];
@@ -154,7 +185,7 @@ __kernel void attention_backward_fused(
 #pragma unroll
         for (int u = 0; u < JV; ++u) dp[u] = fma(ge, vload16(u, vt + e * KW), dp[u]);
       }
-      for (int j = 0; j < KW; ++j) row[j] = j < length ? p[(long)i * length + j] : 0.0f;
+      copy_row(p + (long)i * length, length, row);  // zero past key T - 1 (set below)
       float16 dot = 0.0f;
 #pragma unroll
       for (int u = 0; u < JV; ++u) dot = fma(vload16(u, row), dp[u], dot);
@@ -176,23 +207,33 @@ __kernel void attention_backward_fused(
 #pragma unroll
       for (int w = 0; w < EV; ++w) vstore16(acc[w], w, dq + (long)i * ld);
     }
-    for (int j = 0; j < length; ++j) {
-      float16 av[EV], ak[EV];
+    // Keys two at a time (j0 and j1 = j0 + 1, or j0 again for the last of an odd T), sharing
+    // each load of d_out and q.
+    for (int j0 = 0; j0 < length; j0 += 2) {
+      const int j1 = min(j0 + 1, length - 1);
+      float16 av0[EV], ak0[EV], av1[EV], ak1[EV];
 #pragma unroll
-      for (int w = 0; w < EV; ++w) av[w] = ak[w] = 0.0f;
+      for (int w = 0; w < EV; ++w) av0[w] = ak0[w] = av1[w] = ak1[w] = 0.0f;
       for (int i = 0; i < length; ++i) {
-        const float16 pij = (float16)(p[(long)i * length + j]);
-        const float16 sij = (float16)(ds[(long)i * KW + j]);
+        const float16 p0 = (float16)(p[(long)i * length + j0]);
+        const float16 p1 = (float16)(p[(long)i * length + j1]);
+        const float16 s0 = (float16)(ds[(long)i * KW + j0]);
+        const float16 s1 = (float16)(ds[(long)i * KW + j1]);
 #pragma unroll
         for (int w = 0; w < EV; ++w) {
-          av[w] = fma(pij, vload16(w, g + (long)i * d), av[w]);
-          ak[w] = fma(sij, vload16(w, q + (long)i * ld), ak[w]);
+          const float16 gw = vload16(w, g + (long)i * d), qw = vload16(w, q + (long)i * ld);
+          av0[w] = fma(p0, gw, av0[w]);
+          av1[w] = fma(p1, gw, av1[w]);
+          ak0[w] = fma(s0, qw, ak0[w]);
+          ak1[w] = fma(s1, qw, ak1[w]);
         }
       }
 #pragma unroll
       for (int w = 0; w < EV; ++w) {
-        vstore16(av[w], w, dv + (long)j * ld);
-        vstore16(ak[w], w, dk + (long)j * ld);
+        vstore16(av0[w], w, dv + (long)j0 * ld);
+        vstore16(ak0[w], w, dk + (long)j0 * ld);
+        vstore16(av1[w], w, dv + (long)j1 * ld);
+        vstore16(ak1[w], w, dk + (long)j1 * ld);
       }
     }
     for (int c = 0; c < width; ++c) {

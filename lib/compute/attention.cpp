@@ -257,7 +257,7 @@ Tensor RelativeAttention::FusedForward(Arena& arena, const Tensor& qkv, int batc
   Tensor out = arena.Alloc({static_cast<int64_t>(batch) * length, num_heads_ * d_head});
   const Arena::Mark mark = arena.mark();
   Tensor transposed = arena.Alloc({d_head, length - 1 + keys});
-  Tensor scratch = arena.Alloc({bh, d_head + 1, keys});
+  Tensor scratch = arena.Alloc({bh, d_head + 2, keys});
   cl::Kernel transpose = rt.GetKernel(kFusedFile, "relative_table_transpose", defines);
   transpose.SetArgs(table_.buffer, table_.offset_arg(), transposed.buffer, transposed.offset_arg(),
                     length);
