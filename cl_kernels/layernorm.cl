@@ -3,19 +3,19 @@
 // with the biased variance (as torch.nn.LayerNorm).
 //
 // Two layouts (lib/compute/row_layout.h), the same arguments:
-// - *_forward, *_backward_input: one work-item per row with plain loops and no barriers (on
-//   PoCL's CPU device every barrier splits a work-group into separate loops, which made per-row
-//   work-groups ~100x slower). Loops read 8 consecutive floats at a time (vload8 needs only
-//   float alignment) into 8 partial sums that are combined in a fixed order, so results are
-//   deterministic for any local size.
+// - *_forward: one work-item per row with plain loops and no barriers (on PoCL's CPU device
+//   every barrier splits a work-group into separate loops, which made per-row work-groups ~100x
+//   slower); layernorm_backward_rows: one work-item per block of rows, the input gradient and
+//   the first pass of the gain/bias gradient in one pass over dy and x. Loops read 8
+//   consecutive floats at a time (vload8 needs only float alignment) into 8 partial sums that
+//   are combined in a fixed order, so results are deterministic for any local size.
 // - *_group: one work-group per row (for GPUs). Item l of the group's L items reads columns
 //   l, l + L, ... (neighbouring items read neighbouring floats: coalesced), and the partial sums
 //   meet in group_sum (common.cl, the prelude): deterministic for a given L. The group
 //   takes a __local scratch of 2 L floats (the last argument).
 // The gain/bias gradient is a two-pass column reduction in both layouts: partial sums over blocks
 // of rows into a scratch buffer, then one work-item per column adds the blocks in order (the
-// GPU's first pass takes one column per item, the CPU's eight).
-
+// GPU's first pass takes one column per item, the CPU's is layernorm_backward_rows).
 
 float sum8(float8 v) { return ((v.s0 + v.s1) + (v.s2 + v.s3)) + ((v.s4 + v.s5) + (v.s6 + v.s7)); }
 
@@ -97,24 +97,12 @@ __kernel void bias_residual_layernorm_forward(
                 mean_out + mean_off + r, rstd_out + rstd_off + r);
 }
 
-// dx (+)= rstd * (g - mean(g) - xhat * mean(g * xhat)), g = dy * gain, xhat = (x - mean) * rstd.
-// Item r handles row r.
-__kernel void layernorm_backward_input(__global const float* x, int x_off,
-                                       __global const float* gain, int gain_off,
-                                       __global const float* mean_in, int mean_off,
-                                       __global const float* rstd_in, int rstd_off,
-                                       __global const float* dy, int dy_off, __global float* dx,
-                                       int dx_off, int rows, int cols, int accumulate) {
-  const int r = get_global_id(0);
-  if (r >= rows) return;
-  const float mean = mean_in[mean_off + r];
-  const float rstd = rstd_in[rstd_off + r];
-  __global const float* xr = x + x_off + (size_t)r * cols;
-  __global const float* dyr = dy + dy_off + (size_t)r * cols;
-  __global const float* ga = gain + gain_off;
-  __global float* dxr = dx + dx_off + (size_t)r * cols;
+// dx (+)= rstd * (g - mean(g) - xhat * mean(g * xhat)), g = dy * gain, xhat = (x - mean) * rstd,
+// for one row (the pointers at the row).
+void backward_input_row(__global const float* xr, __global const float* ga, const float mean,
+                        const float rstd, __global const float* dyr, __global float* dxr,
+                        const int cols, const int accumulate) {
   const int vec_end = cols & ~7;
-
   float8 acc_g = 0.0f, acc_gx = 0.0f;
   for (int c = 0; c < vec_end; c += 8) {
     const float8 g = vload8(0, dyr + c) * vload8(0, ga + c);
@@ -145,6 +133,44 @@ __kernel void layernorm_backward_input(__global const float* x, int x_off,
   }
 }
 
+// The whole backward in one pass over dy and x (CPU devices): item blk takes rows
+// blk*rows_per_block .. (blk+1)*rows_per_block - 1 in order; for each, the input gradient as
+// layernorm_backward_input_group (when write_dx) while the row is in cache, and its dy * xhat
+// and dy added, rows in order, to the block's partial sums partial[blk * cols + c] (gain) and
+// partial[(blocks + blk) * cols + c] (bias): the first pass of the gain/bias gradient.
+__kernel void layernorm_backward_rows(__global const float* x, int x_off,
+                                      __global const float* gain, int gain_off,
+                                      __global const float* mean_in, int mean_off,
+                                      __global const float* rstd_in, int rstd_off,
+                                      __global const float* dy, int dy_off, __global float* dx,
+                                      int dx_off, int rows, int cols, int accumulate, int write_dx,
+                                      __global float* partial, int rows_per_block, int blocks) {
+  const int blk = get_global_id(0);
+  if (blk >= blocks) return;
+  const int r0 = blk * rows_per_block, r1 = min(rows, r0 + rows_per_block);
+  __global float* pg = partial + (size_t)blk * cols;
+  __global float* pb = partial + (size_t)(blocks + blk) * cols;
+  for (int c = 0; c < cols; ++c) pg[c] = pb[c] = 0.0f;
+  const int vec_end = cols & ~7;
+  for (int r = r0; r < r1; ++r) {
+    const float mean = mean_in[mean_off + r], rstd = rstd_in[rstd_off + r];
+    __global const float* xr = x + x_off + (size_t)r * cols;
+    __global const float* dyr = dy + dy_off + (size_t)r * cols;
+    if (write_dx)
+      backward_input_row(xr, gain + gain_off, mean, rstd, dyr, dx + dx_off + (size_t)r * cols, cols,
+                         accumulate);
+    for (int c = 0; c < vec_end; c += 8) {
+      const float8 d = vload8(0, dyr + c);
+      vstore8(vload8(0, pg + c) + d * ((vload8(0, xr + c) - mean) * rstd), 0, pg + c);
+      vstore8(vload8(0, pb + c) + d, 0, pb + c);
+    }
+    for (int c = vec_end; c < cols; ++c) {
+      pg[c] += dyr[c] * ((xr[c] - mean) * rstd);
+      pb[c] += dyr[c];
+    }
+  }
+}
+
 // (sum dy * xhat, sum dy) of column c over rows r0 .. r1 - 1, in order (the pointers at their
 // tensors' offsets).
 float2 column_block_sums(__global const float* x, __global const float* mean,
@@ -157,43 +183,6 @@ float2 column_block_sums(__global const float* x, __global const float* mean,
     sb += dy[at];
   }
   return (float2)(sg, sb);
-}
-
-// First pass of dgain = sum_r dy * xhat, dbias = sum_r dy. Item (v, blk) sums columns
-// 8v .. 8v+7 over rows blk*rows_per_block .. (blk+1)*rows_per_block - 1 in order and writes
-// partial[blk * cols + c] (gain) and partial[(blocks + blk) * cols + c] (bias). Dimension 0 =
-// column group.
-__kernel void layernorm_backward_params_partial(__global const float* x, int x_off,
-                                                __global const float* mean_in, int mean_off,
-                                                __global const float* rstd_in, int rstd_off,
-                                                __global const float* dy, int dy_off,
-                                                __global float* partial, int rows, int cols,
-                                                int rows_per_block, int blocks) {
-  const int c0 = (int)get_global_id(0) * 8;
-  const int blk = get_global_id(1);
-  if (c0 >= cols || blk >= blocks) return;
-  const int r0 = blk * rows_per_block;
-  const int r1 = min(rows, r0 + rows_per_block);
-  __global float* out_gain = partial + (size_t)blk * cols + c0;
-  __global float* out_bias = partial + (size_t)(blocks + blk) * cols + c0;
-  if (c0 + 8 <= cols) {
-    float8 sg = 0.0f, sb = 0.0f;
-    for (int r = r0; r < r1; ++r) {
-      const size_t at = (size_t)r * cols + c0;
-      const float8 d = vload8(0, dy + dy_off + at);
-      sg += d * ((vload8(0, x + x_off + at) - mean_in[mean_off + r]) * rstd_in[rstd_off + r]);
-      sb += d;
-    }
-    vstore8(sg, 0, out_gain);
-    vstore8(sb, 0, out_bias);
-  } else {
-    for (int c = c0; c < cols; ++c) {
-      const float2 s = column_block_sums(x + x_off, mean_in + mean_off, rstd_in + rstd_off,
-                                         dy + dy_off, cols, c, r0, r1);
-      out_gain[c - c0] = s.x;
-      out_bias[c - c0] = s.y;
-    }
-  }
 }
 
 // Second pass: dgain[c] (+)= sum over blocks of the gain partials in block order, dbias likewise.
@@ -279,11 +268,13 @@ __kernel void bias_residual_layernorm_forward_group(
                       rstd_out + rstd_off + r, scratch);
 }
 
-__kernel void layernorm_backward_input_group(
-    __global const float* x, int x_off, __global const float* gain, int gain_off,
-    __global const float* mean_in, int mean_off, __global const float* rstd_in, int rstd_off,
-    __global const float* dy, int dy_off, __global float* dx, int dx_off, int rows, int cols,
-    int accumulate, __local float* scratch) {
+__kernel void layernorm_backward_input_group(__global const float* x, int x_off,
+                                             __global const float* gain, int gain_off,
+                                             __global const float* mean_in, int mean_off,
+                                             __global const float* rstd_in, int rstd_off,
+                                             __global const float* dy, int dy_off,
+                                             __global float* dx, int dx_off, int rows, int cols,
+                                             int accumulate, __local float* scratch) {
   const int r = get_group_id(0);
   const int lid = get_local_id(0), step = get_local_size(0);
   const float mean = mean_in[mean_off + r];
@@ -311,16 +302,18 @@ __kernel void layernorm_backward_input_group(
 
 // layernorm_backward_params_partial with one column per item (dimension 0 = column, so
 // neighbouring items read neighbouring floats of each row); same partial layout.
-__kernel void layernorm_backward_params_partial_group(
-    __global const float* x, int x_off, __global const float* mean_in, int mean_off,
-    __global const float* rstd_in, int rstd_off, __global const float* dy, int dy_off,
-    __global float* partial, int rows, int cols, int rows_per_block, int blocks) {
+__kernel void layernorm_backward_params_partial_group(__global const float* x, int x_off,
+                                                      __global const float* mean_in, int mean_off,
+                                                      __global const float* rstd_in, int rstd_off,
+                                                      __global const float* dy, int dy_off,
+                                                      __global float* partial, int rows, int cols,
+                                                      int rows_per_block, int blocks) {
   const int c = get_global_id(0);
   const int blk = get_global_id(1);
   if (c >= cols || blk >= blocks) return;
   const int r0 = blk * rows_per_block;
-  const float2 s = column_block_sums(x + x_off, mean_in + mean_off, rstd_in + rstd_off,
-                                     dy + dy_off, cols, c, r0, min(rows, r0 + rows_per_block));
+  const float2 s = column_block_sums(x + x_off, mean_in + mean_off, rstd_in + rstd_off, dy + dy_off,
+                                     cols, c, r0, min(rows, r0 + rows_per_block));
   partial[(size_t)blk * cols + c] = s.x;
   partial[(size_t)(blocks + blk) * cols + c] = s.y;
 }

@@ -202,6 +202,12 @@ void CheckLayerNorm(RowLayout layout, int64_t rows, int64_t d) {
     for (size_t i = 0; i < twice.size(); ++i) twice[i] = dg1[i] + dg1[i];
     return twice;
   }()));
+  // Without dx: only the gain and bias gradients, the same as with it; dx is left alone.
+  const std::vector<float> dx_before = Download(Rt(), dx);
+  LayerNormBackward(Rt(), x, g, mean, rstd, dy, nullptr, dg, dbias, /*accumulate=*/false, layout);
+  EXPECT_TRUE(test::BitwiseEqual(Download(Rt(), dg), dg1));
+  EXPECT_TRUE(test::BitwiseEqual(Download(Rt(), dbias), db1));
+  EXPECT_TRUE(test::BitwiseEqual(Download(Rt(), dx), dx_before));
 }
 
 TEST_P(LayerNormTest, ForwardBackwardMatchReferenceAndFiniteDifferences) {
@@ -233,8 +239,7 @@ TEST(RowLayout, FollowsTheDeviceTypeAndSilkRowLayout) {
   EXPECT_THROW(ResolveRowLayout(Rt()), Error);
   unsetenv("SILK_ROW_LAYOUT");
   // Group sizes: powers of two covering the row, at most 256.
-  const cl::Kernel k =
-      Rt().GetKernel("layernorm.cl", "layernorm_forward_group");
+  const cl::Kernel k = Rt().GetKernel("layernorm.cl", "layernorm_forward_group");
   EXPECT_EQ(RowGroupSize(Rt(), k, 1), 1u);
   EXPECT_EQ(RowGroupSize(Rt(), k, 41), 64u);
   EXPECT_EQ(RowGroupSize(Rt(), k, 1025), 256u);

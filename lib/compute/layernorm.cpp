@@ -79,25 +79,38 @@ void LayerNormBackward(const cl::Runtime& rt, const Tensor& x, const Tensor& gai
   if (dx) {
     RequireContiguous(*dx, "LayerNormBackward", "dx");
     RequireSameSize(*dx, x, "LayerNormBackward (dx vs x)");
+  }
+  const bool group = ResolveRowLayout(rt, layout) == RowLayout::kGroupPerRow;
+  const int rows_per_block = group ? kRowsPerBlockGpu : kRowsPerBlock;
+  const int blocks = (rows + rows_per_block - 1) / rows_per_block;
+  const cl::Buffer partial = rt.Scratch(2 * static_cast<size_t>(blocks) * cols * sizeof(float));
+  cl::Kernel final_sum = rt.GetKernel(kFile, "layernorm_backward_params_final");
+  final_sum.SetArgs(partial, dgain.buffer, dgain.offset_arg(), dbias.buffer, dbias.offset_arg(),
+                    cols, blocks, static_cast<int>(accumulate));
+  if (!group) {
+    // One pass: each item a block of rows, input gradient and partial sums together.
+    cl::Kernel k = rt.GetKernel(kFile, "layernorm_backward_rows");
+    const Tensor& out = dx ? *dx : dy;  // not written without dx
+    k.SetArgs(x.buffer, x.offset_arg(), gain.buffer, gain.offset_arg(), mean.buffer,
+              mean.offset_arg(), rstd.buffer, rstd.offset_arg(), dy.buffer, dy.offset_arg(),
+              out.buffer, out.offset_arg(), rows, cols, static_cast<int>(accumulate),
+              static_cast<int>(dx != nullptr), partial, rows_per_block, blocks);
+    rt.LaunchGroups(k, static_cast<size_t>(blocks), 1);
+    rt.Launch1D(final_sum, cols);
+    return;
+  }
+  if (dx) {
     LaunchRowKernel(rt, layout, kFile, "layernorm_backward_input", rows, cols, x.buffer,
                     x.offset_arg(), gain.buffer, gain.offset_arg(), mean.buffer, mean.offset_arg(),
                     rstd.buffer, rstd.offset_arg(), dy.buffer, dy.offset_arg(), dx->buffer,
                     dx->offset_arg(), rows, cols, static_cast<int>(accumulate));
   }
   // dgain, dbias: partial column sums per block of rows, then the blocks added in order.
-  const bool group = ResolveRowLayout(rt, layout) == RowLayout::kGroupPerRow;
-  const int rows_per_block = group ? kRowsPerBlockGpu : kRowsPerBlock;
-  const int blocks = (rows + rows_per_block - 1) / rows_per_block;
-  const cl::Buffer partial = rt.Scratch(2 * static_cast<size_t>(blocks) * cols * sizeof(float));
-  cl::Kernel k = rt.GetKernel(kFile, group ? "layernorm_backward_params_partial_group"
-                                           : "layernorm_backward_params_partial");
+  cl::Kernel k = rt.GetKernel(kFile, "layernorm_backward_params_partial_group");
   k.SetArgs(x.buffer, x.offset_arg(), mean.buffer, mean.offset_arg(), rstd.buffer,
             rstd.offset_arg(), dy.buffer, dy.offset_arg(), partial, rows, cols, rows_per_block,
             blocks);
-  rt.Launch2D(k, group ? cols : (cols + 7) / 8, blocks);
-  cl::Kernel final_sum = rt.GetKernel(kFile, "layernorm_backward_params_final");
-  final_sum.SetArgs(partial, dgain.buffer, dgain.offset_arg(), dbias.buffer, dbias.offset_arg(),
-                    cols, blocks, static_cast<int>(accumulate));
+  rt.Launch2D(k, cols, blocks);
   rt.Launch1D(final_sum, cols);
 }
 
