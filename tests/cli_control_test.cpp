@@ -34,12 +34,6 @@ using Result = test::ShellResult;
 
 Result Bash(const std::string& line) { return test::RunShell(line, kTmp + "stderr.txt"); }
 
-int Lines(const std::string& text) {
-  int n = 0;
-  for (char c : text) n += c == '\n';
-  return n;
-}
-
 // The motion lines of a BVH text (after "Frame Time").
 std::vector<std::string> MotionLines(const std::string& bvh) {
   std::istringstream in(bvh);
@@ -115,7 +109,7 @@ TEST(CliControl, BadRequestsAreOneLineAndNoFile) {
     fs::remove(out);
     const Result r = Bash("$SILK fill " + kExample + " --gap 100:130 " + c.options + " -o " + out);
     EXPECT_NE(r.exit_code, 0) << c.options;
-    EXPECT_EQ(Lines(r.err), 1) << c.options << ": " << r.err;
+    EXPECT_EQ(test::StderrLines(r.err), 1) << c.options << ": " << r.err;
     EXPECT_NE(r.err.find(c.message), std::string::npos) << c.options << ": " << r.err;
     EXPECT_FALSE(fs::exists(out)) << c.options;
   }
@@ -219,7 +213,7 @@ TEST(CliControl, DrawMarksKeysRed) {
   const Result bad =
       Bash("$SILK draw " + kExample + " --gap 100:130 --key 100 -o " + kTmp + "never.svg");
   EXPECT_NE(bad.exit_code, 0);
-  EXPECT_EQ(Lines(bad.err), 1) << bad.err;
+  EXPECT_EQ(test::StderrLines(bad.err), 1) << bad.err;
   EXPECT_FALSE(fs::exists(kTmp + "never.svg"));
 }
 

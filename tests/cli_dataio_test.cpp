@@ -53,12 +53,6 @@ Result Shell(const std::string& command) {
   return r;
 }
 
-int Lines(const std::string& text) {
-  int n = 0;
-  for (char c : text) n += c == '\n';
-  return n;
-}
-
 double MaxPositionError(const Motion& a, const Motion& b) {
   EXPECT_EQ(a.frame_count, b.frame_count);
   double worst = 0;
@@ -112,7 +106,7 @@ TEST_F(CliDataio, StdinStdoutFilesAndIkOptions) {
   }
   r = Shell(kSilk + " feat2bvh " + feat.string() + " --ik arms -o " + bvh.string() + ".x");
   EXPECT_NE(r.exit_code, 0);
-  EXPECT_EQ(Lines(r.err), 1) << r.err;
+  EXPECT_EQ(test::StderrLines(r.err), 1) << r.err;
   EXPECT_FALSE(fs::exists(bvh.string() + ".x"));
 }
 
@@ -151,7 +145,7 @@ void ExpectCleanFailure(const std::string& command, const fs::path& output) {
   fs::remove(output);
   Result r = Shell(command);
   EXPECT_NE(r.exit_code, 0) << command;
-  EXPECT_EQ(Lines(r.err), 1) << command << "\n" << r.err;
+  EXPECT_EQ(test::StderrLines(r.err), 1) << command << "\n" << r.err;
   EXPECT_NE(r.err.find("error"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(output)) << command;
   for (const auto& entry : fs::directory_iterator(output.parent_path())) {
@@ -256,7 +250,7 @@ TEST(CliRig, UnrecognisedRigSaysHowToProceedAndTheWayOutRoundTrips) {
     fs::remove(out);
     Result r = Shell(kSilk + " bvh2feat " + in + " -o " + out.string());
     EXPECT_NE(r.exit_code, 0) << name;
-    EXPECT_EQ(Lines(r.err), 1) << r.err;
+    EXPECT_EQ(test::StderrLines(r.err), 1) << r.err;
     EXPECT_NE(r.err.find("error"), std::string::npos) << r.err;
     EXPECT_NE(r.err.find("--pelvis NAME --forward AXIS"), std::string::npos) << r.err;
     EXPECT_NE(r.err.find("+X -X +Y -Y +Z -Z"), std::string::npos) << r.err;

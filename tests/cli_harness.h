@@ -65,6 +65,25 @@ inline pid_t SpawnSilk(const std::vector<std::string>& args, const std::string& 
   return pid;
 }
 
+// The line a process prints before anything else when it compiles OpenCL kernels (a cold kernel
+// cache: lib/compute/program_cache.cpp).
+inline constexpr char kCompileNotice[] = "silk: compiling OpenCL kernels for ";
+
+// The lines of a command's stderr without the compile notice: what "one error line" counts,
+// whatever the state of the kernel cache (a model run compiles the programs of its window
+// length on first use).
+inline int StderrLines(const std::string& err) {
+  int n = 0;
+  size_t start = 0;
+  while (start < err.size()) {
+    size_t end = err.find('\n', start);
+    if (end == std::string::npos) end = err.size();
+    if (err.compare(start, sizeof kCompileNotice - 1, kCompileNotice) != 0) ++n;
+    start = end + 1;
+  }
+  return n;
+}
+
 // The exit code of `pid` (128 + the signal if a signal ended it).
 inline int WaitExitCode(pid_t pid) {
   int status = 0;

@@ -41,18 +41,12 @@ Result Bash(const std::string& line) {
   return test::RunShell(line, (kTmp / "stderr.txt").string());
 }
 
-int Lines(const std::string& text) {
-  int n = 0;
-  for (char c : text) n += c == '\n';
-  return n;
-}
-
 fs::path Fresh(const std::string& name) { return test::FreshTestDir("cli_reliability/" + name); }
 
 // One error line "silk CMD: error: ... FRAGMENT ...", exit 1, and `output` absent.
 void ExpectCleanFailure(const Result& r, const std::string& fragment, const fs::path& output) {
   EXPECT_EQ(r.exit_code, 1) << r.err;
-  EXPECT_EQ(Lines(r.err), 1) << r.err;
+  EXPECT_EQ(test::StderrLines(r.err), 1) << r.err;
   EXPECT_NE(r.err.find(": error: "), std::string::npos) << r.err;
   EXPECT_NE(r.err.find(fragment), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(output)) << output;
@@ -204,7 +198,7 @@ TEST(CliReliability, OutputsThatAreNotRegularFilesStayWhatTheyAre) {  // D4
   if (::mknod(full.c_str(), S_IFCHR | 0666, makedev(1, 7)) != 0) GTEST_SKIP() << "no mknod";
   r = Bash("\"$SILK\" bvh2feat " + kExample + " -o " + full.string());
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_EQ(Lines(r.err), 1) << r.err;
+  EXPECT_EQ(test::StderrLines(r.err), 1) << r.err;
   EXPECT_NE(r.err.find("No space left on device"), std::string::npos) << r.err;
   ASSERT_EQ(::stat(full.c_str(), &st), 0);
   EXPECT_TRUE(S_ISCHR(st.st_mode));
@@ -250,7 +244,7 @@ TEST(CliReliability, SignalsDuringTheWriteLeaveNoTemporary) {  // D5
     EXPECT_EQ(code, 128 + signal_number);
     EXPECT_FALSE(fs::exists(out));
     const std::string err = ReadWholeFile((dir / "stderr").string());
-    EXPECT_EQ(Lines(err), 1) << err;
+    EXPECT_EQ(test::StderrLines(err), 1) << err;
     EXPECT_NE(err.find("silk feat2bvh: error: interrupted by SIG"), std::string::npos) << err;
   }
   EXPECT_GT(landed, 0) << "no signal landed inside the write";
@@ -291,7 +285,7 @@ TEST(CliReliability, SigintBeforeTheTrainingLoopSaysSoAndStaleTemporariesAreSwep
   const std::string err = ReadWholeFile((dir / "stderr").string());
   // Before the fix: killed by SIGINT without a word.
   EXPECT_EQ(code, 130) << err;
-  EXPECT_EQ(Lines(err), 1) << err;
+  EXPECT_EQ(test::StderrLines(err), 1) << err;
   EXPECT_NE(err.find("silk train: error: interrupted by SIGINT"), std::string::npos) << err;
   EXPECT_FALSE(fs::exists(model.string() + ".lock"));
   ExpectNoTemporaries(dir);
