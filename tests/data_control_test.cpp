@@ -236,6 +236,16 @@ TEST(ControlFineTune, ContinuesTheOptimiserOfTheRunItStartsFrom) {
   for (size_t i = 0; i < tail; ++i)
     ASSERT_EQ(m1[m1.size() - tail + i], m0[m0.size() - tail + i]) << i;
   EXPECT_NE(std::count(m0.begin(), m0.end(), 0.0f), static_cast<long>(m0.size()));
+  // Resumed (without --init-from, as the CLI asks), it still records where it started.
+  TrainOptions r = f;
+  r.init_from.clear();
+  r.resume = true;
+  r.steps = 4;
+  Train(r);
+  const ModelFile resumed = LoadModelFile(f.out);
+  EXPECT_EQ(resumed.meta.training_step, 4);
+  EXPECT_EQ(resumed.meta.training_options.at("init_from"), o.out);
+  EXPECT_EQ(resumed.meta.training_options.at("init_from_step"), 3);
 }
 
 }  // namespace

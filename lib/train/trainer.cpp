@@ -444,6 +444,11 @@ void TrainingRun::Resume() {
   }
   std::istringstream(s.at("rng").get<std::string>()) >> rng_;
   norm_ = NormalisationOf(checkpoint.model);
+  // A resumed fine-tune goes on saying where it started (--init-from is not repeated).
+  for (const char* key : {"init_from", "init_from_step"}) {
+    const nlohmann::json& options = checkpoint.model.meta.training_options;
+    if (options.contains(key)) training_options_[key] = options.at(key);
+  }
   step_ = resume.step;
   validation_loss_ = s.value("validation_loss", -1.0);
   validation_position_ = s.value("validation_position_error", -1.0);
