@@ -49,9 +49,11 @@ std::vector<int> ParseLengths(const std::string& text, int max_length) {
 // test files' skeleton, as `silk fill` would hand them to the user.
 std::vector<Method> ModelMethods(const std::string& model_path, const Benchmark& benchmark,
                                  const std::string& ik_mode, const std::string& device,
-                                 const EvalCondition& condition, bool foot_lock) {
+                                 const EvalCondition& condition, bool foot_lock,
+                                 bool end_correction) {
   const Skeleton skeleton = ReadBvhFile(benchmark.test_files.at(0)).skeleton;
   auto model = std::make_shared<Inbetweener>(model_path, device);
+  model->set_end_correction(end_correction);
   std::string name = model_path.substr(model_path.find_last_of('/') + 1);
   const std::vector<IkChain> chains = FindIkChains(skeleton, ParseIkMode(ik_mode));
   std::vector<Method> methods{
@@ -106,7 +108,7 @@ void PrintTable(const Benchmark& benchmark, const BenchmarkOptions& options,
 
 void PrintJson(const Benchmark& benchmark, const BenchmarkOptions& options,
                const std::vector<int>& lengths, const std::vector<MethodScores>& scores,
-               const EvalCondition& condition) {
+               const EvalCondition& condition, bool end_correction) {
   nlohmann::ordered_json out;
   out["protocol"] = "lafan1";
   out["data"] = options.folders;
@@ -123,6 +125,7 @@ void PrintJson(const Benchmark& benchmark, const BenchmarkOptions& options,
   out["lengths"] = lengths;
   out["keys"] = condition.key_mid ? "mid" : "none";
   out["root"] = condition.root_keep ? "keep" : "none";
+  out["end_correction"] = end_correction;
   std::vector<std::string> feet;
   const Skeleton skeleton = ReadBvhFile(benchmark.test_files.at(0)).skeleton;
   for (int foot : benchmark.feet) feet.push_back(skeleton.joints[foot].name);
@@ -155,7 +158,7 @@ int Run(const Args& args) {
   po::options_description options("Options");
   std::vector<std::string> folders, models;
   std::string train, test, lengths_text, forward_text, ik_mode, device,
-      keys = "none", root = "none", foot_lock = "off";
+      keys = "none", root = "none", foot_lock = "off", end_correction = "on";
   options.add_options()(
       "data", po::value(&folders)->multitoken()->composing()->required(),
       "folder(s) with LaFAN1-style BVH files named <theme><take>_subject<N>[_...].bvh (required)")(
@@ -178,7 +181,10 @@ int Run(const Args& args) {
       "none | keep: every method is given the ground truth's root path (position on the "
       "ground and facing) inside the gap")(
       "foot-lock", po::value(&foot_lock)->default_value(foot_lock),
-      "off | auto: also score each --model with silk fill's --foot-lock auto");
+      "off | auto: also score each --model with silk fill's --foot-lock auto")(
+      "end-correction", po::value(&end_correction)->default_value(end_correction),
+      "on | off: each --model's output shifted to meet the given frames, as silk fill does "
+      "(on), or the raw output (off)");
   AddGemmOption(options);
   po::variables_map vm;
   if (!ParseOrHelp(args, "eval", "--data DIR [DIR ...] [options]",
@@ -205,6 +211,8 @@ int Run(const Args& args) {
   if (foot_lock != "off" && foot_lock != "auto")
     throw Error("--foot-lock '" + foot_lock + "': expected off or auto");
   if (foot_lock == "auto" && models.empty()) throw Error("--foot-lock auto needs a --model");
+  if (end_correction != "on" && end_correction != "off")
+    throw Error("--end-correction '" + end_correction + "': expected on or off");
   EvalCondition condition;
   condition.key_mid = keys == "mid";
   condition.root_keep = root == "keep";
@@ -230,7 +238,8 @@ int Run(const Args& args) {
       InterpolationMethod(benchmark_options.context, condition, benchmark.forward)};
   for (const std::string& model : models)
     for (Method& m :
-         ModelMethods(model, benchmark, ik_mode, device, condition, foot_lock == "auto"))
+         ModelMethods(model, benchmark, ik_mode, device, condition, foot_lock == "auto",
+                      end_correction == "on"))
       methods.push_back(std::move(m));
   const double load_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -249,7 +258,7 @@ int Run(const Args& args) {
     scores.push_back(s);
   }
   if (vm.count("json")) {
-    PrintJson(benchmark, benchmark_options, lengths, scores, condition);
+    PrintJson(benchmark, benchmark_options, lengths, scores, condition, end_correction == "on");
   } else {
     PrintTable(benchmark, benchmark_options, lengths, scores, conditions);
   }

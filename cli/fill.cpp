@@ -107,7 +107,11 @@ int Run(const Args& args) {
       "ends)")("contact-height", po::value<double>()->default_value(ContactThresholds{}.height),
                "a foot is planted below this height (file units above y = 0) ...")(
       "contact-speed", po::value<double>()->default_value(ContactThresholds{}.speed),
-      "... and below this horizontal speed (file units per frame)");
+      "... and below this horizontal speed (file units per frame)")(
+      "end-correction", po::value<std::string>()->default_value("on"),
+      "on: the model's output is shifted to meet the frames it is given (its error at the "
+      "start keyframe, the keys and the target, faded in and out across the gap); off: the raw "
+      "output");
   po::positional_options_description positional;
   positional.add("input", 1);
   AddGemmOption(options);
@@ -139,6 +143,9 @@ int Run(const Args& args) {
   if (foot_lock != "auto" && foot_lock != "off")
     throw Error("--foot-lock '" + foot_lock + "': expected auto or off");
   if (vm.count("feet") && foot_lock != "auto") throw Error("--feet needs --foot-lock auto");
+  const std::string end_correction = vm["end-correction"].as<std::string>();
+  if (end_correction != "on" && end_correction != "off")
+    throw Error("--end-correction '" + end_correction + "': expected on or off");
   ContactThresholds contacts;
   contacts.height = vm["contact-height"].as<double>();
   contacts.speed = vm["contact-speed"].as<double>();
@@ -172,6 +179,7 @@ int Run(const Args& args) {
                   ": pass --model FILE (or --interp, or set SILK_MODEL)");
     model = std::make_unique<Inbetweener>(model_path,
                                           vm.count("device") ? vm["device"].as<std::string>() : "");
+    model->set_end_correction(end_correction == "on");
   }
   const std::string method = interp ? "interpolation" : "the model " + model_path;
   if (model && (!keys.empty() || !root_option.empty()) && !model->known_mask())

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -174,6 +175,47 @@ TEST(CliFill, FeatureStreamFramesOutsideTheGapAreBitExact) {
   const double w = 45.0 / 90.0;
   EXPECT_NEAR(filled.poses(105, 0), (1 - w) * original.poses(60, 0) + w * original.poses(150, 0),
               1e-3);
+}
+
+TEST(CliFill, EndCorrectionChangesOnlyTheGapAndMeetsTheGivenFrames) {
+  const std::string in = kTmp + "ends_in.feat";
+  ASSERT_EQ(Bash("silk bvh2feat " + kExample + " -o " + in).exit_code, 0);
+  const FeatureClip original = ReadFeatureStreamFile(in);
+  FeatureClip filled[2];
+  const char* settings[2] = {"on", "off"};
+  for (int i = 0; i < 2; ++i) {
+    const std::string out = kTmp + "ends_" + settings[i] + ".feat";
+    const Result r = Bash("silk fill " + in + " --gap 100:130 --end-correction " + settings[i] +
+                          " -o " + out);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    filled[i] = ReadFeatureStreamFile(out);
+  }
+  // The default is on.
+  ASSERT_EQ(Bash("silk fill " + in + " --gap 100:130 -o " + kTmp + "ends_default.feat").exit_code,
+            0);
+  EXPECT_EQ(ReadFeatureStreamFile(kTmp + "ends_default.feat").poses, filled[0].poses);
+  for (int f = 0; f < 300; ++f) {
+    if (f <= 100 || f >= 130) {
+      EXPECT_EQ(filled[0].poses.row(f), original.poses.row(f)) << f;
+      EXPECT_EQ(filled[1].poses.row(f), original.poses.row(f)) << f;
+    } else {
+      EXPECT_NE(filled[0].poses.row(f), filled[1].poses.row(f)) << f;
+    }
+  }
+  // The first and last generated frames join the given ones more closely (root-space joint
+  // positions, columns 4 .. 4 + 3J).
+  auto step = [&](const FeatureClip& clip, int a, int b) {
+    return (clip.poses.row(a).segment(4, 66) - clip.poses.row(b).segment(4, 66)).norm();
+  };
+  EXPECT_LT(step(filled[0], 100, 101) + step(filled[0], 129, 130),
+            step(filled[1], 100, 101) + step(filled[1], 129, 130));
+  const Result bad = Bash("silk fill " + in + " --gap 100:130 --end-correction maybe -o " + kTmp +
+                          "ends_bad.feat");
+  EXPECT_EQ(bad.exit_code, 1);
+  EXPECT_EQ(test::StderrLines(bad.err), 1) << bad.err;
+  EXPECT_NE(bad.err.find("--end-correction 'maybe': expected on or off"), std::string::npos)
+      << bad.err;
+  EXPECT_FALSE(std::filesystem::exists(kTmp + "ends_bad.feat"));
 }
 
 TEST(CliFill, OutputFormatFromSuffixOptionOrInput) {

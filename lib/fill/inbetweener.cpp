@@ -45,6 +45,29 @@ void Inbetweener::CheckInput(const Skeleton& skeleton, const FeatureRig& input_r
                   FeatureLayoutJson(skeleton, input_rig, options_));
 }
 
+void CorrectToKnownRows(const GapWindow& window, const PoseMatrix& truth, const PoseMatrix& output,
+                        PoseMatrix* generated) {
+  const int target = window.target_row();
+  if (truth.rows() != target + 1 || output.rows() != target + 1 ||
+      generated->rows() != target - kContextFrames || truth.cols() != output.cols() ||
+      generated->cols() != output.cols())
+    throw Error("CorrectToKnownRows: the window, its output and its missing rows do not agree");
+  // The rows whose whole pose is given, in order: the start keyframe, the keys, the target.
+  std::vector<int> known{window.anchor_row()};
+  for (int t = kContextFrames; t < target; ++t)
+    if (window.is_key_row(t)) known.push_back(t);
+  known.push_back(target);
+  for (size_t i = 0; i + 1 < known.size(); ++i) {
+    const int lo = known[i], hi = known[i + 1];
+    const Eigen::RowVectorXd error_lo = truth.row(lo) - output.row(lo);
+    const Eigen::RowVectorXd error_hi = truth.row(hi) - output.row(hi);
+    for (int t = lo + 1; t < hi; ++t) {
+      const double a = static_cast<double>(t - lo) / (hi - lo);
+      generated->row(t - kContextFrames) += (1.0 - a) * error_lo + a * error_hi;
+    }
+  }
+}
+
 void Inbetweener::Predict(const std::vector<GapWindow>& windows,
                           std::vector<PoseMatrix>* generated) {
   generated->resize(windows.size());
@@ -124,16 +147,18 @@ void Inbetweener::Predict(const std::vector<GapWindow>& windows,
       for (size_t k = 0; k < count; ++k) {
         const GapWindow& w = windows[members[begin + k]];
         const int pose_size = PoseSize(w.joints);
-        // With --velocity full the output row is [pose, velocity]: only the pose is used.
-        PoseMatrix rows(missing, pose_size);
-        for (int m = 0; m < missing; ++m) {
-          const float* y = output.data() + (k * frames + kContextFrames + m) * config.d_out;
+        // With --velocity full the output row is [pose, velocity]: only the pose is used. Every
+        // row, for the end correction; the missing ones are the result.
+        PoseMatrix all(frames, pose_size);
+        for (int t = 0; t < frames; ++t) {
+          const float* y = output.data() + (k * frames + t) * config.d_out;
           for (int c = 0; c < pose_size; ++c)
-            rows(m, c) = y[c] * norm_.output_std[c] + norm_.output_mean[c];
+            all(t, c) = y[c] * norm_.output_std[c] + norm_.output_mean[c];
+          if (options_.pose_space == PoseSpace::kLocal)
+            RootPoseOfLocalPose(all.row(t).data(), parents_, all.row(t).data());
         }
-        if (options_.pose_space == PoseSpace::kLocal)
-          for (int m = 0; m < missing; ++m)
-            RootPoseOfLocalPose(rows.row(m).data(), parents_, rows.row(m).data());
+        PoseMatrix rows = all.middleRows(kContextFrames, missing);
+        if (end_correction_) CorrectToKnownRows(w, CanonicalWindowPoses(w), all, &rows);
         WorldOfCanonical(w, &rows);
         ApplyKnownRows(w, &rows);  // keys and a given root path exactly as given
         (*generated)[members[begin + k]] = std::move(rows);

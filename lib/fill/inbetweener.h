@@ -19,6 +19,17 @@
 
 namespace silk {
 
+// The end correction of one window's model output. `truth`: the window's poses in its canonical
+// frame (CanonicalWindowPoses; only the known rows are read); `output`: the model's poses for
+// every row, same frame and root-pose space; `generated`: its missing rows (rows
+// kContextFrames .. target_row() - 1 of `output`), corrected in place. The model's error at the
+// rows whose whole pose it was given (the start keyframe, the keys, the target keyframe), truth -
+// output, is blended linearly between each two consecutive such rows and added to every missing
+// row between them: the generated motion then meets the given frames as the model's own error
+// there fades in and out.
+void CorrectToKnownRows(const GapWindow& window, const PoseMatrix& truth, const PoseMatrix& output,
+                        PoseMatrix* generated);
+
 class Inbetweener {
  public:
   // Throws silk::Error naming the file if it is missing, damaged or not a silk model.
@@ -36,6 +47,11 @@ class Inbetweener {
   // computed with another rig (pelvis, forward axis).
   void CheckInput(const Skeleton& skeleton, const FeatureRig& input_rig) const;
 
+  // The end correction (on unless turned off; docs/fill.md, "End correction"): the model's
+  // output is shifted to meet the frames it is given (CorrectToKnownRows).
+  void set_end_correction(bool on) { end_correction_ = on; }
+  bool end_correction() const { return end_correction_; }
+
   // generated->at(i) = the missing rows of windows[i], world frame (the PoseFiller contract).
   void Predict(const std::vector<GapWindow>& windows, std::vector<PoseMatrix>* generated);
   PoseFiller Filler();
@@ -48,6 +64,7 @@ class Inbetweener {
   FeatureRig rig_;
   std::vector<int> parents_;  // of the model's skeleton, for --pose-space local
   int max_batch_;
+  bool end_correction_ = true;
   std::unique_ptr<cl::Runtime> rt_;
   std::unique_ptr<SilkModel> model_;
   std::unique_ptr<Arena> arena_;
