@@ -5,6 +5,7 @@
 #include "dataio/feature_stream.h"
 #include "dataio/fk.h"
 #include "dataio/reconstruct.h"
+#include "dataio/skeleton.h"
 #include "lib/model/model_io.h"
 #include "lib/util/error.h"
 
@@ -157,6 +158,13 @@ void Inbetweener::Predict(const std::vector<GapWindow>& windows,
           if (options_.pose_space == PoseSpace::kLocal)
             RootPoseOfLocalPose(all.row(t).data(), parents_, all.row(t).data());
         }
+        // A damaged model's output is refused here: the end correction could cancel it out.
+        for (int t = 0; t < frames; ++t)
+          for (int c = 0; c < pose_size; ++c)
+            if (!FitsFloat32(all(t, c)))
+              throw Error(path_ + ": the model's output (window row " + std::to_string(t) +
+                          ", value " + std::to_string(c) +
+                          ") is not finite or beyond float32: a damaged model file?");
         PoseMatrix rows = all.middleRows(kContextFrames, missing);
         if (end_correction_) CorrectToKnownRows(w, CanonicalWindowPoses(w), all, &rows);
         WorldOfCanonical(w, &rows);
