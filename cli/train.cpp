@@ -66,6 +66,9 @@ int RunTrain(const Args& args) {
       "validation-windows", po::value(&o.validation_windows)->default_value(o.validation_windows),
       "at most this many held-out windows are scored")("resume", po::bool_switch(&o.resume),
                                                        "continue from OUT.resume")(
+      "keep-checkpoints", po::bool_switch(&o.keep_checkpoints),
+      "also keep each checkpoint's model file as OUT-stem.step-N.safetensors (for silk "
+      "average; about 13 MB each for the small preset)")(
       "pose-space", po::value(&pose_space)->default_value(pose_space), "ablation: root | local")(
       "velocity", po::value(&velocity)->default_value(velocity), "ablation: none | input | full")(
       "fill", po::value(&fill)->default_value(fill), "ablation: missing frames zeros | slerp")(

@@ -7,8 +7,10 @@
 #include <filesystem>
 #include <string>
 
+#include "lib/model/model_average.h"
 #include "lib/model/model_file.h"
 #include "lib/render/svg_plot.h"
+#include "lib/train/checkpoint.h"
 #include "lib/train/trainer.h"
 #include "lib/util/error.h"
 
@@ -92,6 +94,35 @@ TEST(Train, ResultMatchesTheLogAndTheModelFile) {
   const ModelFile rewritten = LoadModelFile(o.out);
   for (const auto& [name, tensor] : model.tensors)
     EXPECT_TRUE(tensor == rewritten.tensors.at(name)) << name;
+}
+
+TEST(Train, KeepCheckpointsKeepsEachCheckpointsModelFileForAveraging) {
+  TrainOptions o = TinyOptions("kept");
+  o.keep_checkpoints = true;
+  o.checkpoint_every = 4;
+  for (int64_t step : {4, 8, 12}) fs::remove_all(KeptCheckpointPathOf(o.out, step));
+  Train(o);
+  EXPECT_EQ(KeptCheckpointPathOf(o.out, 8), kTmp + "kept.step-8.safetensors");
+  EXPECT_EQ(KeptCheckpointPathOf("run/m", 8), "run/m.step-8");
+  std::vector<ModelFile> kept;
+  std::vector<std::string> names;
+  for (int64_t step : {4, 8, 12}) {
+    names.push_back(KeptCheckpointPathOf(o.out, step));
+    kept.push_back(LoadModelFile(names.back()));
+    EXPECT_EQ(kept.back().meta.training_step, step);
+    EXPECT_FALSE(fs::exists(names.back() + ".resume"));
+  }
+  // The last copy is the checkpoint itself; the steps in between are other weights.
+  const ModelFile last = LoadModelFile(o.out);
+  for (const auto& [name, tensor] : last.tensors) EXPECT_EQ(kept[2].tensors.at(name), tensor);
+  EXPECT_FALSE(kept[0].tensors.at("inp.weight") == kept[2].tensors.at("inp.weight"));
+  const ModelFile mean = AverageModels(kept, names);
+  EXPECT_EQ(mean.meta.training_options.at("averaged_steps"), nlohmann::json({4, 8, 12}));
+  // Without the switch nothing is kept.
+  TrainOptions plain = TinyOptions("not_kept");
+  plain.checkpoint_every = 4;
+  Train(plain);
+  EXPECT_FALSE(fs::exists(KeptCheckpointPathOf(plain.out, 4)));
 }
 
 TEST(Train, BadOptionsFailWithoutWritingFiles) {

@@ -19,6 +19,15 @@ bool IsModelTensor(const std::string& name) {
 }  // namespace
 
 std::string ResumePathOf(const std::string& model_path) { return model_path + ".resume"; }
+std::string KeptCheckpointPathOf(const std::string& model_path, int64_t step) {
+  const std::string suffix = ".safetensors";
+  const bool has_suffix = model_path.size() > suffix.size() &&
+                          model_path.compare(model_path.size() - suffix.size(), suffix.size(),
+                                             suffix) == 0;
+  const std::string stem =
+      has_suffix ? model_path.substr(0, model_path.size() - suffix.size()) : model_path;
+  return stem + ".step-" + std::to_string(step) + (has_suffix ? suffix : "");
+}
 std::string NextModelPathOf(const std::string& model_path) { return model_path + ".next"; }
 
 uint64_t TensorsChecksum(const std::map<std::string, HostTensor>& tensors) {

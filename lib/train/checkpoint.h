@@ -20,6 +20,9 @@
 namespace silk {
 
 std::string ResumePathOf(const std::string& model_path);     // M.resume
+// --keep-checkpoints: the copy of step N's model file, M.step-N.safetensors for M =
+// X.safetensors (else M.step-N), so that a glob lists a run's checkpoints for silk average.
+std::string KeptCheckpointPathOf(const std::string& model_path, int64_t step);
 std::string NextModelPathOf(const std::string& model_path);  // M.next
 
 // FNV-1a 64 of every tensor's name, shape and float32 bytes, in name order.

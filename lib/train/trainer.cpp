@@ -935,6 +935,7 @@ void TrainingRun::WriteCheckpoint() {
   // The model file (as M.next), then the resume file naming its tensors, then the rename: a kill
   // at any point leaves a pair that LoadCheckpoint reads (lib/train/checkpoint.h).
   SaveCheckpoint(o_.out, file, std::move(resume));
+  if (o_.keep_checkpoints) SaveModelFile(KeptCheckpointPathOf(o_.out, step_), file);
 }
 
 void TrainingRun::SayDone() {

@@ -47,6 +47,9 @@ struct TrainOptions {
   int64_t validate_every = 250;
   int validation_windows = 128;  // at most this many held-out windows are scored
   bool resume = false;
+  // --keep-checkpoints: every checkpoint's model file is also kept as KeptCheckpointPathOf(out,
+  // step) (lib/train/checkpoint.h), e.g. for silk average; resume files are not kept.
+  bool keep_checkpoints = false;
   bool quiet = false;  // no progress line (tests)
   // Animator control (issue 18, docs/training.md "Fine-tuning for keys and a root path"): the
   // probability per window of 1-3 known frames inside the gap, and of a known root path. Either
