@@ -71,7 +71,7 @@ struct MethodScores {
 
 void PrintTable(const Benchmark& benchmark, const BenchmarkOptions& options,
                 const std::vector<int>& lengths, const std::vector<MethodScores>& scores,
-                const std::string& conditions) {
+                const std::string& conditions, const std::string& model_output) {
   std::printf(
       "LaFAN1 protocol: %zu test windows (%d frames every %d) from %zu file(s) of subject(s)"
       " %s; L2P statistics from %d windows of subject(s) %s\n\n",
@@ -79,6 +79,7 @@ void PrintTable(const Benchmark& benchmark, const BenchmarkOptions& options,
       benchmark.test_files.size(), FormatSubjectList(options.test_subjects).c_str(),
       benchmark.stats.window_count, FormatSubjectList(options.train_subjects).c_str());
   if (!conditions.empty()) std::printf("given inside the gap: %s\n\n", conditions.c_str());
+  if (!model_output.empty()) std::printf("model output: %s\n\n", model_output.c_str());
   int name_width = 15;
   for (const MethodScores& s : scores)
     name_width = std::max(name_width, static_cast<int>(s.name.size()));
@@ -260,7 +261,12 @@ int Run(const Args& args) {
   if (vm.count("json")) {
     PrintJson(benchmark, benchmark_options, lengths, scores, condition, end_correction == "on");
   } else {
-    PrintTable(benchmark, benchmark_options, lengths, scores, conditions);
+    const std::string model_output =
+        models.empty() ? ""
+        : end_correction == "on"
+            ? "end correction on, as silk fill writes it (--end-correction off: the raw output)"
+            : "raw (--end-correction off)";
+    PrintTable(benchmark, benchmark_options, lengths, scores, conditions, model_output);
   }
   return 0;
 }

@@ -110,6 +110,20 @@ TEST(CliModel, EvalScoresTheModelNextToTheBaselines) {
   ASSERT_EQ(j.at("methods").size(), 4u) << r.out.substr(0, 400);  // ground truth, 2 baselines
   const std::string dump = j.at("methods").dump();
   EXPECT_NE(dump.find("tiny.safetensors"), std::string::npos);
+  EXPECT_EQ(j.at("end_correction"), true);
+  // The raw output scores otherwise, and the table says which it scored.
+  const Result raw = Bash("$SILK eval --data " + kData +
+                          "/lafan1 --lengths 5 --end-correction off --model " + model);
+  ASSERT_EQ(raw.exit_code, 0) << raw.err;
+  EXPECT_NE(raw.out.find("model output: raw (--end-correction off)"), std::string::npos)
+      << raw.out;
+  const Result table = Bash("$SILK eval --data " + kData + "/lafan1 --lengths 5 --model " + model);
+  ASSERT_EQ(table.exit_code, 0) << table.err;
+  EXPECT_NE(table.out.find("model output: end correction on"), std::string::npos) << table.out;
+  auto model_row = [](const std::string& text) {
+    return text.substr(text.find("tiny.safetensors"));
+  };
+  EXPECT_NE(model_row(raw.out), model_row(table.out));
 }
 
 }  // namespace
