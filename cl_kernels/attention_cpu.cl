@@ -25,18 +25,12 @@ __kernel void relative_table_transpose(__global const float* table, int table_of
     rt[rt_off + e * rtw + c] = c < width ? table[table_off + c * DH + e] : 0.0f;
 }
 
-float horizontal_max(float16 v) {
-  const float8 m8 = fmax(v.lo, v.hi);
-  const float4 m4 = fmax(m8.lo, m8.hi);
-  const float2 m2 = fmax(m4.lo, m4.hi);
-  return fmax(m2.x, m2.y);
-}
-
-float horizontal_sum(float16 v) {
-  const float8 s8 = v.lo + v.hi;
-  const float4 s4 = s8.lo + s8.hi;
-  const float2 s2 = s4.lo + s4.hi;
-  return s2.x + s2.y;
+// dst[e * KW + j] = rows[j * ld + e] for j < length, zero up to KW: a head's k or v transposed,
+// keys padded to whole vectors.
+void transpose_keys(__global const float* rows, const int ld, const int length,
+                    __global float* dst) {
+  for (int e = 0; e < DH; ++e)
+    for (int j = 0; j < KW; ++j) dst[e * KW + j] = j < length ? rows[(long)j * ld + e] : 0.0f;
 }
 
 // z (the row's JV vectors of q.k + q.R, unscaled; lanes past key T - 1 anything) becomes its
@@ -93,8 +87,7 @@ __kernel void attention_forward_fused(__global const float* qkv, int qkv_off,
   __global float* kt = scratch + scratch_off + (long)item * (DH + 2) * KW;
   __global float* row0 = kt + DH * KW;
   __global float* row1 = row0 + KW;
-  for (int e = 0; e < DH; ++e)
-    for (int j = 0; j < KW; ++j) kt[e * KW + j] = j < length ? k[(long)j * ld + e] : 0.0f;
+  transpose_keys(k, ld, length, kt);
   for (int i0 = 0; i0 < length; i0 += 2) {
     const int i1 = min(i0 + 1, length - 1);
     __global const float* q0 = q + (long)i0 * ld;
@@ -172,8 +165,7 @@ __kernel void attention_backward_fused(
     __global float* dq = d_qkv + d_qkv_off + (long)b * length * ld + h * DH;
     __global float* dk = dq + d;
     __global float* dv = dq + 2 * d;
-    for (int e = 0; e < DH; ++e)
-      for (int j = 0; j < KW; ++j) vt[e * KW + j] = j < length ? v[(long)j * ld + e] : 0.0f;
+    transpose_keys(v, ld, length, vt);
     for (int j = length; j < KW; ++j) row[j] = 0.0f;
     for (int i = 0; i < length; ++i) {
       __global const float* gi = g + (long)i * d;

@@ -11,6 +11,11 @@
 //   float  group_sum(float v, __local float* scratch)
 //   float2 group_sum2(float2 v, __local float2* scratch)   two sums in one tree
 //   float  group_max(float v, __local float* scratch)
+//
+// Lane reductions of one float16, halves added (or maxed) onto each other in a fixed order:
+//
+//   float  horizontal_sum(float16 v)
+//   float  horizontal_max(float16 v)
 
 #define GROUP_REDUCE(NAME, TYPE, COMBINE)                                   \
   TYPE NAME(const TYPE value, __local TYPE* scratch) {                      \
@@ -34,3 +39,17 @@ GROUP_REDUCE(group_sum2, float2, GROUP_ADD)
 GROUP_REDUCE(group_max, float, fmax)
 #undef GROUP_ADD
 #undef GROUP_REDUCE
+
+float horizontal_sum(float16 v) {
+  const float8 s8 = v.lo + v.hi;
+  const float4 s4 = s8.lo + s8.hi;
+  const float2 s2 = s4.lo + s4.hi;
+  return s2.x + s2.y;
+}
+
+float horizontal_max(float16 v) {
+  const float8 m8 = fmax(v.lo, v.hi);
+  const float4 m4 = fmax(m8.lo, m8.hi);
+  const float2 m2 = fmax(m4.lo, m4.hi);
+  return fmax(m2.x, m2.y);
+}

@@ -300,8 +300,10 @@ __kernel void layernorm_backward_input_group(__global const float* x, int x_off,
   }
 }
 
-// layernorm_backward_params_partial with one column per item (dimension 0 = column, so
-// neighbouring items read neighbouring floats of each row); same partial layout.
+// First pass of dgain = sum_r dy * xhat, dbias = sum_r dy on GPUs: item (c, blk) sums column c
+// over rows blk*rows_per_block .. (blk+1)*rows_per_block - 1 in order (dimension 0 = column, so
+// neighbouring items read neighbouring floats of each row); the partial layout of
+// layernorm_backward_rows.
 __kernel void layernorm_backward_params_partial_group(__global const float* x, int x_off,
                                                       __global const float* mean_in, int mean_off,
                                                       __global const float* rstd_in, int rstd_off,

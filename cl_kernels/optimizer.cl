@@ -54,10 +54,7 @@ __kernel __attribute__((reqd_work_group_size(SUMSQ_GROUP, 1, 1))) void sum_squar
       k = end;
     }
   }
-  const float8 s8 = acc16.lo + acc16.hi;
-  const float4 s4 = s8.lo + s8.hi;
-  const float2 s2 = s4.lo + s4.hi;
-  acc += s2.x + s2.y;
+  acc += horizontal_sum(acc16);
   const float group_total = group_sum(acc, scratch);
   if (lid == 0) partials[partial_offset + get_group_id(0)] = group_total;
 }

@@ -54,11 +54,6 @@ Timing TimeRepeats(const cl::Runtime& rt, int repeats, int inner, F&& run) {
   return {Median(times), *std::min_element(times.begin(), times.end())};
 }
 
-template <typename F>
-double MedianSeconds(const cl::Runtime& rt, int repeats, int inner, F&& run) {
-  return TimeRepeats(rt, repeats, inner, run).median;
-}
-
 std::vector<float> RandomValues(int64_t n, std::mt19937& rng) {
   std::normal_distribution<float> normal(0.0f, 1.0f);
   std::vector<float> v(static_cast<size_t>(n));
@@ -102,7 +97,7 @@ void MeasureGemm(cl::Runtime& rt, GemmMeasurement& g, const std::vector<std::str
     const double probe = std::chrono::duration<double>(Clock::now() - start).count();
     const int inner =
         std::clamp(static_cast<int>(std::ceil(kMinGemmRepeatSeconds / probe)), 1, 200);
-    g.seconds[name] = MedianSeconds(rt, repeats, inner, call);
+    g.seconds[name] = TimeRepeats(rt, repeats, inner, call).median;
   }
   rt.set_gemm_backend(previous);
 }

@@ -26,9 +26,11 @@ void CheckSameRun(const ModelFile& first, const std::string& first_name, const M
       throw Error(name + ": " + size + " " + std::to_string(value) + ", " + first_name + " has " +
                   std::to_string(sizes[i - 1]));
   });
-  CheckCompatible(first.meta, model.meta.skeleton, model.meta.feature_layout);
-  if (first.meta.feature_layout != model.meta.feature_layout)
-    throw Error(name + ": another feature layout than " + first_name);
+  try {
+    CheckCompatible(first.meta, model.meta.skeleton, model.meta.feature_layout);
+  } catch (const Error& e) {
+    throw Error(name + " against " + first_name + ": " + e.what());
+  }
   if (first.tensors.size() != model.tensors.size())
     throw Error(name + ": " + std::to_string(model.tensors.size()) + " tensors, " + first_name +
                 " has " + std::to_string(first.tensors.size()));
