@@ -89,8 +89,21 @@ TEST(CliControl, RootKeepFollowsTheInputTrajectory) {
     for (int c = 0; c < 4; ++c) EXPECT_EQ(out.poses(f, c), in.poses(f, c)) << f;
 }
 
+// A tiny model without the known-mask inputs (every model file before issue 18).
+std::string TrainModelWithoutMask() {
+  const std::string model = kTmp + "without_mask.safetensors";
+  for (const char* suffix : {"", ".resume", ".log.csv"}) fs::remove(model + suffix);
+  const Result r = Bash("$SILK train --data " + kData +
+                        "/lafan1/walk4_subject1.bvh --validation-takes \"\" --preset tiny "
+                        "--steps 2 --batch 4 --warmup 2 -o " +
+                        model);
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  return model;
+}
+
 TEST(CliControl, BadRequestsAreOneLineAndNoFile) {
   const std::string out = kTmp + "never.bvh";
+  const std::string without_mask = TrainModelWithoutMask();
   struct Case {
     std::string options, message;
   };
@@ -102,7 +115,7 @@ TEST(CliControl, BadRequestsAreOneLineAndNoFile) {
       {"--root " + kData + "/bandai-namco-1/dataset-1_bow_active_001.bvh --interp",
        "has another skeleton than the input"},
       {"--root " + kTmp + "missing.bvh --interp", "missing.bvh"},
-      {"--key 115", "has no known-mask inputs"},  // the shipped model (no mask)
+      {"--key 115 --model " + without_mask, "has no known-mask inputs"},
       {"--foot-lock sometimes --interp", "--foot-lock 'sometimes': expected auto or off"},
   };
   for (const Case& c : cases) {
@@ -194,9 +207,9 @@ TEST(CliControl, TinyControlModelFillsEvaluatesAndDraws) {
   EXPECT_NE(r.out.find("foot skate (cm/frame)"), std::string::npos);
   EXPECT_NE(r.out.find("ground truth"), std::string::npos);
 
-  // The shipped model cannot be scored with a key.
+  // A model without the mask cannot be scored with a key.
   r = Bash("$SILK eval --data " + kData + "/lafan1 --lengths 5 --keys mid --model " +
-           std::string(SILK_SOURCE_DIR) + "/models/silk-small-lafan1.safetensors");
+           TrainModelWithoutMask());
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.err.find("no known-mask inputs"), std::string::npos) << r.err;
 }

@@ -1,6 +1,7 @@
 // Animator control (issue 18) on real LaFAN1 data: foot contacts of a walk, foot lock lowering
-// the foot skate of a fill, and a fine-tune (--init-from) that starts from exactly the shipped
-// model's function and then trains with keys and root paths.
+// the foot skate of a fill, and fine-tunes (--init-from) that start from exactly the function of
+// a model without the known-mask inputs, or of the shipped model, and then train with keys and
+// root paths.
 
 #include <gtest/gtest.h>
 
@@ -14,6 +15,7 @@
 #include "dataio/features.h"
 #include "lib/fill/inbetweener.h"
 #include "lib/model/model_file.h"
+#include "lib/model/model_io.h"
 #include "lib/train/trainer.h"
 #include "lib/util/error.h"
 #include "lib/windows/contacts.h"
@@ -120,36 +122,54 @@ TEST(ControlFootLock, LowersTheSkateOfTheShippedModelOnAWalk) {
   for (int f = 0; f <= 20; ++f) EXPECT_EQ(locked.row(f), truth.row(f));
 }
 
-TEST(ControlFineTune, StartsFromTheShippedFunctionThenTrainsWithKeys) {
+// A tiny LaFAN1 model without the known-mask inputs, as every model file before issue 18 was.
+std::string TrainModelWithoutMask() {
   fs::create_directories(kTmp);
-  const ModelFile shipped = LoadModelFile(kShipped);
   TrainOptions o;
   o.data = {kLafan + "walk4_subject1.bvh", kLafan + "push1_subject2.bvh"};
   o.validation_takes = std::vector<std::string>{};
-  o.init_from = kShipped;
+  o.sizes = ModelConfig::Preset("tiny", 1, 1);
+  o.batch = 4;
+  o.steps = 3;
+  o.warmup = 2;
+  o.quiet = true;
+  o.out = kTmp + "without_mask.safetensors";
+  for (const char* suffix : {"", ".resume", ".log.csv"}) fs::remove_all(o.out + suffix);
+  Train(o);
+  return o.out;
+}
+
+TEST(ControlFineTune, StartsFromTheFunctionOfAModelWithoutTheMaskThenTrainsWithKeys) {
+  const std::string old_path = TrainModelWithoutMask();
+  const ModelFile old = LoadModelFile(old_path);
+  ASSERT_FALSE(DataOptionsOf(old.meta).known_mask);
+  TrainOptions o;
+  o.data = {kLafan + "walk4_subject1.bvh", kLafan + "push1_subject2.bvh"};
+  o.validation_takes = std::vector<std::string>{};
+  o.init_from = old_path;
   o.extra_keys = 0.5;
   o.known_root = 0.3;
   o.batch = 4;
-  o.steps = shipped.meta.training_step;  // no step: the checkpoint is the starting point
+  o.steps = old.meta.training_step;  // no step: the checkpoint is the starting point
   o.quiet = true;
   o.out = kTmp + "start.safetensors";
   for (const char* suffix : {"", ".resume", ".log.csv"}) fs::remove_all(o.out + suffix);
   Train(o);
   const ModelFile start = LoadModelFile(o.out);
-  EXPECT_EQ(start.meta.training_step, shipped.meta.training_step);
-  EXPECT_EQ(start.meta.config.d_in, shipped.meta.config.d_in + kControlColumns);
+  EXPECT_EQ(start.meta.training_step, old.meta.training_step);
+  EXPECT_EQ(start.meta.config.d_in, old.meta.config.d_in + kControlColumns);
   EXPECT_EQ(start.meta.feature_layout.at("known_mask"), true);
-  // The new columns of the input projection are zero, the old ones the shipped weights.
+  // The new columns of the input projection are zero, the old ones the old model's weights.
   const HostTensor& w_new = start.tensors.at("inp.weight");
-  const HostTensor& w_old = shipped.tensors.at("inp.weight");
-  const int64_t d_new = start.meta.config.d_in, d_old = shipped.meta.config.d_in;
-  for (int64_t r = 0; r < shipped.meta.config.d_model; ++r)
+  const HostTensor& w_old = old.tensors.at("inp.weight");
+  const int64_t d_new = start.meta.config.d_in, d_old = old.meta.config.d_in;
+  for (int64_t r = 0; r < old.meta.config.d_model; ++r)
     for (int64_t c = 0; c < d_new; ++c)
       ASSERT_EQ(w_new.data[r * d_new + c], c < d_old ? w_old.data[r * d_old + c] : 0.0f);
 
   // Unconditioned, both models fill the same.
   const Motion motion = ReadBvhFile(kExample);
-  Inbetweener old_model(kShipped), new_model(o.out);
+  Inbetweener old_model(old_path), new_model(o.out);
   const std::vector<GapWindow> windows =
       GapWindowsOf(motion, old_model.rig(), {Gap{100, 130}, Gap{200, 215}});
   std::vector<PoseMatrix> a, b;
@@ -158,19 +178,19 @@ TEST(ControlFineTune, StartsFromTheShippedFunctionThenTrainsWithKeys) {
   double worst = 0;
   for (size_t i = 0; i < a.size(); ++i)
     worst = std::max(worst, (a[i] - b[i]).cwiseAbs().maxCoeff());
-  std::printf("largest difference, shipped vs. fine-tune start: %.3g\n", worst);
+  std::printf("largest difference, old model vs. fine-tune start: %.3g\n", worst);
   EXPECT_EQ(worst, 0.0);  // the zero columns add exact zeros to the same sums
 
   // Two steps with keys and root paths; the model then takes them.
-  o.steps = shipped.meta.training_step + 2;
+  o.steps = old.meta.training_step + 2;
   o.out = kTmp + "tuned.safetensors";
   for (const char* suffix : {"", ".resume", ".log.csv"}) fs::remove_all(o.out + suffix);
   const TrainResult result = Train(o);
-  EXPECT_EQ(result.step, shipped.meta.training_step + 2);
+  EXPECT_EQ(result.step, old.meta.training_step + 2);
   EXPECT_TRUE(std::isfinite(result.last_loss));
   const ModelFile tuned = LoadModelFile(o.out);
   EXPECT_EQ(tuned.meta.training_options.at("extra_keys"), 0.5);
-  EXPECT_EQ(tuned.meta.training_options.at("init_from_step"), shipped.meta.training_step);
+  EXPECT_EQ(tuned.meta.training_options.at("init_from_step"), old.meta.training_step);
   Inbetweener tuned_model(o.out);
   FillControl control;
   control.keys = {115};
@@ -183,13 +203,54 @@ TEST(ControlFineTune, StartsFromTheShippedFunctionThenTrainsWithKeys) {
   EXPECT_EQ(c[0].row(115 - 101), truth.row(115));
   for (int f = 101; f < 130; ++f)
     for (int k = 0; k < 4; ++k) EXPECT_EQ(c[0](f - 101, k), truth(f, k));
-  // The shipped model refuses keys.
+  // The model without the mask refuses keys.
   std::vector<PoseMatrix> d;
   try {
     old_model.Predict(keyed, &d);
-    ADD_FAILURE() << "the shipped model took keys";
+    ADD_FAILURE() << "the model without the mask took keys";
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("no known-mask inputs"), std::string::npos);
+  }
+}
+
+// silk train --init-from the shipped model (as models/README.md's "Continue training" says):
+// the fine-tune's step 0 fills exactly as the shipped file, with and without keys.
+TEST(ControlFineTune, StartsFromTheShippedFunction) {
+  fs::create_directories(kTmp);
+  const ModelFile shipped = LoadModelFile(kShipped);
+  TrainOptions o;
+  o.data = {kLafan + "walk4_subject1.bvh", kLafan + "push1_subject2.bvh"};
+  o.validation_takes = std::vector<std::string>{};
+  o.init_from = kShipped;
+  o.extra_keys = 0.5;
+  o.known_root = 0.3;
+  o.batch = 4;
+  o.steps = shipped.meta.training_step;  // no step: the checkpoint is the starting point
+  o.quiet = true;
+  o.out = kTmp + "shipped_start.safetensors";
+  for (const char* suffix : {"", ".resume", ".log.csv"}) fs::remove_all(o.out + suffix);
+  Train(o);
+  const ModelFile start = LoadModelFile(o.out);
+  EXPECT_EQ(start.meta.training_step, shipped.meta.training_step);
+  EXPECT_EQ(start.meta.feature_layout.at("known_mask"), true);
+  const bool shipped_has_mask = DataOptionsOf(shipped.meta).known_mask;
+  EXPECT_EQ(start.meta.config.d_in,
+            shipped.meta.config.d_in + (shipped_has_mask ? 0 : kControlColumns));
+  const Motion motion = ReadBvhFile(kExample);
+  Inbetweener shipped_model(kShipped), start_model(o.out);
+  std::vector<FillControl> controls(1);
+  if (shipped_has_mask) {
+    controls.push_back(FillControl{});
+    controls.back().keys = {115};
+    controls.back().root = true;
+  }
+  for (const FillControl& control : controls) {
+    const std::vector<GapWindow> windows =
+        GapWindowsOf(motion, shipped_model.rig(), {Gap{100, 130}, Gap{200, 215}}, control);
+    std::vector<PoseMatrix> a, b;
+    shipped_model.Predict(windows, &a);
+    start_model.Predict(windows, &b);
+    for (size_t i = 0; i < a.size(); ++i) EXPECT_EQ(a[i], b[i]) << i;
   }
 }
 
