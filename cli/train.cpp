@@ -29,7 +29,7 @@ int RunTrain(const Args& args) {
   namespace po = boost::program_options;
   TrainOptions o;
   std::string preset = "small", subjects, validation, pose_space = "root", velocity = "input",
-              fill = "zeros";
+              fill = "zeros", mirror = "auto";
   int d_model = 0, layers = 0, heads = 0, d_ff = 0;
   po::options_description opts("options");
   opts.add_options()("data", po::value(&o.data)->required()->multitoken(),
@@ -82,9 +82,10 @@ int RunTrain(const Args& args) {
       "probability per window of 1-3 known frames inside the gap (adds the known-mask inputs)")(
       "known-root", po::value(&o.known_root)->default_value(0.0),
       "probability per window of a known root path inside the gap (adds the known-mask inputs)")(
-      "mirror", po::bool_switch(&o.mirror),
-      "also train on every training take mirrored left/right (joints paired by name; needs a "
-      "symmetric rest pose, as LaFAN1's)")(
+      "mirror", po::value(&mirror)->default_value(mirror)->implicit_value("on"),
+      "auto | on | off: also train on every training take mirrored left/right (joints paired "
+      "by name; needs a symmetric rest pose, as LaFAN1's). auto: when the rig is symmetric "
+      "(a resumed run: as its checkpoint); --mirror alone: on")(
       "init-from", po::value(&o.init_from),
       "start from this model file's weights, statistics, sizes and step (fine-tune; new input "
       "columns start at zero)");
@@ -103,6 +104,7 @@ int RunTrain(const Args& args) {
   o.data_options.pose_space = ParsePoseSpace(pose_space);
   o.data_options.velocity = ParseVelocityMode(velocity);
   o.data_options.fill = ParseMissingFill(fill);
+  o.mirror = ParseMirrorMode(mirror);
   o.sizes = ModelConfig::Preset(preset, 1, 1);
   if (d_model || layers || heads || d_ff) o.sizes.preset = "custom";
   if (d_model) o.sizes.d_model = d_model;

@@ -345,24 +345,41 @@ TEST(CliTrain, ResumeWithLongerTrainingGaps) {
 }
 
 // --mirror: twice the training windows (each training take mirrored too), the validation windows
-// unchanged, recorded in the model and the resume file; a resume without it starts a new epoch;
-// a rig whose sides are not mirror images (Bandai Namco's) is one error line and no output.
+// unchanged, recorded in the model and the resume file; auto (the default) mirrors LaFAN1 and a
+// resumed run keeps its checkpoint's setting; a resume with the other setting starts a new epoch;
+// a rig whose sides are not mirror images (Bandai Namco's) trains unmirrored under auto (one line
+// saying so) and is one error line and no output with --mirror on.
 TEST(CliTrain, MirrorDoublesTheTrainingWindowsAndRefusesAnAsymmetricRig) {
-  const std::string plain = FreshModel("mirror-off"), mirrored = FreshModel("mirror-on");
+  const std::string plain = FreshModel("mirror-off"), mirrored = FreshModel("mirror-on"),
+                    automatic = FreshModel("mirror-auto");
   const std::string args = kData + " --log-every 1 --validate-every 1000 ";
-  Result r = Silk(args + "--steps 1 -o " + plain, "mirror-off");
+  Result r = Silk(args + "--steps 1 --mirror off -o " + plain, "mirror-off");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   r = Silk(args + "--steps 2 --mirror -o " + mirrored, "mirror-on");
   ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = Silk(args + "--steps 1 -o " + automatic, "mirror-auto");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
   const nlohmann::json a = LoadModelFile(plain).meta.training_options;
   const nlohmann::json b = LoadModelFile(mirrored).meta.training_options;
+  const nlohmann::json c = LoadModelFile(automatic).meta.training_options;
   EXPECT_GT(a.at("train_windows").get<int>(), 100);
   EXPECT_EQ(b.at("train_windows").get<int>(), 2 * a.at("train_windows").get<int>());
+  EXPECT_EQ(c.at("train_windows"), b.at("train_windows"));
   EXPECT_EQ(b.at("validation_windows"), a.at("validation_windows"));
   EXPECT_EQ(b.at("mirror"), true);
+  EXPECT_EQ(c.at("mirror"), true);
   EXPECT_FALSE(a.contains("mirror"));
   EXPECT_EQ(LoadResumeFile(mirrored + ".resume").state.at("mirror"), true);
+  // auto on resume: as the checkpoint, so neither run changes its windows.
+  r = Silk(args + "--steps 2 --resume -o " + plain, "mirror-off-resume");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(r.err.find("--mirror;"), std::string::npos) << r.err;
+  EXPECT_EQ(LoadResumeFile(plain + ".resume").state.at("mirror"), false);
   r = Silk(args + "--steps 3 --resume -o " + mirrored, "mirror-resume");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(r.err.find("--mirror;"), std::string::npos) << r.err;
+  EXPECT_EQ(LoadResumeFile(mirrored + ".resume").state.at("mirror"), true);
+  r = Silk(args + "--steps 4 --resume --mirror off -o " + mirrored, "mirror-resume-off");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.err.find("the checkpoint was trained with --mirror; going on without it (a new "
                        "epoch)"),
@@ -380,6 +397,22 @@ TEST(CliTrain, MirrorDoublesTheTrainingWindowsAndRefusesAnAsymmetricRig) {
       << r.err;
   EXPECT_FALSE(fs::exists(bandai));
   EXPECT_FALSE(fs::exists(bandai + ".resume"));
+  r = Silk("train --data " + kBandai + " --preset tiny --batch 4 --steps 1 -o " + bandai,
+           "mirror-bandai-auto");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("training without mirrored takes (--mirror auto): the skeleton is not "
+                       "left/right symmetric"),
+            std::string::npos)
+      << r.err;
+  EXPECT_FALSE(LoadModelFile(bandai).meta.training_options.contains("mirror"));
+  fs::remove(bandai);
+  r = Silk("train --data " + kBandai + " --preset tiny --steps 1 --mirror sometimes -o " + bandai,
+           "mirror-bad");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_EQ(LineCount(r.err), 1) << r.err;
+  EXPECT_NE(r.err.find("--mirror 'sometimes': expected auto, on or off"), std::string::npos)
+      << r.err;
+  EXPECT_FALSE(fs::exists(bandai));
 }
 
 // Non-zero exit, exactly one line on stderr mentioning `names`, no model or resume file.

@@ -141,6 +141,7 @@ class TrainingRun {
   // ---- Set-up ----
   void CheckOptions() const;
   void LoadData();
+  bool MirrorThisRun() const;
   void AddMirroredTakes();
   void CreateModel();
   void Resume();
@@ -186,6 +187,7 @@ class TrainingRun {
   // The run's data options: o_.data_options with known_mask on for animator control (issue 18)
   // or when the --init-from model has it.
   DataOptions data_options_;
+  bool mirror_ = false;                  // the training takes are also used mirrored
   bool control_ = false;                 // --extra-keys or --known-root above 0
   std::optional<ModelFile> init_;        // --init-from
   std::vector<WindowControl> controls_;  // this step's known frames / root path, all windows
@@ -300,7 +302,8 @@ void TrainingRun::LoadData() {
   }
   corpus_ = LoadTrainingCorpus(files_, CachePathOf(o_.out), o_.data_options, &load_stats_);
   split_ = SplitTakes(corpus_, o_.validation_takes);
-  if (o_.mirror) AddMirroredTakes();
+  mirror_ = MirrorThisRun();
+  if (mirror_) AddMirroredTakes();
   window_length_ = WindowLengthFor(o_.data_options.max_missing);
   train_windows_ =
       MakeWindows(corpus_, split_.train, o_.data_options.window_offset, window_length_);
@@ -359,7 +362,7 @@ void TrainingRun::LoadData() {
                        {"files", files_.size()},
                        {"train_windows", train_windows_.size()},
                        {"validation_windows", validation_windows_.size()}};
-  if (o_.mirror) training_options_["mirror"] = true;
+  if (mirror_) training_options_["mirror"] = true;
   if (control_) {
     training_options_["extra_keys"] = o_.extra_keys;
     training_options_["known_root"] = o_.known_root;
@@ -373,6 +376,20 @@ void TrainingRun::LoadData() {
   training_options_["validation_takes"] = validation_names;
   skeleton_json_ = SkeletonJson(corpus_.skeleton);
   layout_json_ = FeatureLayoutJson(corpus_.skeleton, corpus_.rig, data_options_);
+}
+
+// --mirror on / off as given; auto: a resumed run as its checkpoint was, a new one when the rig
+// is left/right symmetric (else one line saying why not).
+bool TrainingRun::MirrorThisRun() const {
+  if (o_.mirror != MirrorMode::kAuto) return o_.mirror == MirrorMode::kOn;
+  if (o_.resume) return LoadResumeFile(resume_path_).state.value("mirror", false);
+  try {
+    MirrorMapOf(corpus_.skeleton, corpus_.rig);
+    return true;
+  } catch (const Error& e) {
+    Say(std::string("training without mirrored takes (--mirror auto): ") + e.what());
+    return false;
+  }
 }
 
 // A mirrored copy of every training take, after them in the corpus and in split_.train (so the
@@ -428,11 +445,11 @@ void TrainingRun::Resume() {
   // A checkpoint from before --max-missing existed was trained with the design's 30.
   const int resumed_max_missing = s.value("max_missing", kMaxMissing);
   const bool resumed_mirror = s.value("mirror", false);
-  if (resumed_mirror != o_.mirror) {
+  if (resumed_mirror != mirror_) {
     // Twice or half the windows: the saved position means nothing either.
     sampler_->Seek({s.at("sampler_epoch").get<uint64_t>() + 1, 0});
     Say(std::string("the checkpoint was trained ") + (resumed_mirror ? "with" : "without") +
-        " --mirror; going on " + (o_.mirror ? "with" : "without") + " it (a new epoch)");
+        " --mirror; going on " + (mirror_ ? "with" : "without") + " it (a new epoch)");
   } else if (resumed_max_missing == o_.data_options.max_missing) {
     sampler_->Seek({s.at("sampler_epoch").get<uint64_t>(), s.at("sampler_index").get<uint64_t>()});
   } else {
@@ -562,9 +579,9 @@ void TrainingRun::Prepare() {
              std::to_string(shard_) + " windows";
   Say(std::to_string(files_.size()) + " files (" + std::to_string(load_stats_.from_cache) +
       " from cache) in " + Duration(SecondsSince(data_start_)) + "; " +
-      (o_.mirror ? std::to_string(split_.train.size() / 2) + " training takes and their mirror "
-                                                             "images, "
-                 : std::to_string(split_.train.size()) + " training takes, ") +
+      (mirror_ ? std::to_string(split_.train.size() / 2) + " training takes and their mirror "
+                                                           "images, "
+               : std::to_string(split_.train.size()) + " training takes, ") +
       std::to_string(train_windows_.size()) + " windows; " +
       std::to_string(validation_windows_.size()) + " validation windows; " + config_.preset +
       " model, " + std::to_string(model_->parameter_count()) + " parameters on " +
@@ -920,7 +937,7 @@ void TrainingRun::WriteCheckpoint() {
                   {"sampler_epoch", position.epoch},
                   {"sampler_index", position.index},
                   {"max_missing", o_.data_options.max_missing},
-                  {"mirror", o_.mirror},
+                  {"mirror", mirror_},
                   {"seed", o_.seed},
                   {"adam_step", optimiser_->step()},
                   {"validation_loss", validation_loss_},
@@ -968,6 +985,13 @@ TrainResult TrainRank(const TrainOptions& o, const ProcessGroup& group, bool* se
 
 std::string LogPathOf(const std::string& model_path) { return model_path + ".log.csv"; }
 std::string CachePathOf(const std::string& model_path) { return model_path + ".cache"; }
+
+MirrorMode ParseMirrorMode(const std::string& text) {
+  if (text == "auto") return MirrorMode::kAuto;
+  if (text == "on") return MirrorMode::kOn;
+  if (text == "off") return MirrorMode::kOff;
+  throw Error("--mirror '" + text + "': expected auto, on or off");
+}
 
 TrainResult Train(const TrainOptions& o) {
   const ProcessGroup& group = ProcessGroup::World();

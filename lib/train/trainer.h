@@ -25,6 +25,9 @@
 
 namespace silk {
 
+enum class MirrorMode { kAuto, kOn, kOff };
+MirrorMode ParseMirrorMode(const std::string& text);  // auto | on | off; throws silk::Error
+
 struct TrainOptions {
   std::vector<std::string> data;                             // folders (or files) of BVH
   std::vector<int> subjects;                                 // empty = every file
@@ -57,8 +60,10 @@ struct TrainOptions {
   double extra_keys = 0;
   double known_root = 0;
   // --mirror (issue 14, docs/training.md "Mirroring"): every training take is also used
-  // mirrored left/right (dataio/mirror.h); the validation takes are not.
-  bool mirror = false;
+  // mirrored left/right (dataio/mirror.h); the validation takes are not. kAuto, the default
+  // since it measurably helped (session 11): on when the rig is left/right symmetric, else off
+  // with a line on stderr; a resumed run keeps its checkpoint's setting.
+  MirrorMode mirror = MirrorMode::kAuto;
   // --init-from MODEL: start from that model file's weights, normalisation, sizes and step
   // (the learning-rate schedule goes on from it; fresh AdamW moments). Input columns the file
   // lacks (the known-mask ones) start with zero weights, so step 0 computes the file's function.
