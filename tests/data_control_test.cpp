@@ -122,8 +122,9 @@ TEST(ControlFootLock, LowersTheSkateOfTheShippedModelOnAWalk) {
   for (int f = 0; f <= 20; ++f) EXPECT_EQ(locked.row(f), truth.row(f));
 }
 
-// A tiny LaFAN1 model without the known-mask inputs, as every model file before issue 18 was.
-std::string TrainModelWithoutMask() {
+// A tiny LaFAN1 model without the known-mask inputs, as every model file before issue 18 was,
+// trained for 3 steps into kTmp + name; returns its options.
+TrainOptions TrainModelWithoutMask(const std::string& name = "without_mask.safetensors") {
   fs::create_directories(kTmp);
   TrainOptions o;
   o.data = {kLafan + "walk4_subject1.bvh", kLafan + "push1_subject2.bvh"};
@@ -133,28 +134,36 @@ std::string TrainModelWithoutMask() {
   o.steps = 3;
   o.warmup = 2;
   o.quiet = true;
-  o.out = kTmp + "without_mask.safetensors";
+  o.out = kTmp + name;
   for (const char* suffix : {"", ".resume", ".log.csv"}) fs::remove_all(o.out + suffix);
   Train(o);
-  return o.out;
+  return o;
 }
 
-TEST(ControlFineTune, StartsFromTheFunctionOfAModelWithoutTheMaskThenTrainsWithKeys) {
-  const std::string old_path = TrainModelWithoutMask();
-  const ModelFile old = LoadModelFile(old_path);
-  ASSERT_FALSE(DataOptionsOf(old.meta).known_mask);
+// A fine-tune with keys and root paths from the model file `from` on two LaFAN1 takes, run to
+// its step 0 (no step: the checkpoint is the starting point) into kTmp + name.
+TrainOptions StartFineTune(const std::string& from, int64_t from_step, const std::string& name) {
+  fs::create_directories(kTmp);
   TrainOptions o;
   o.data = {kLafan + "walk4_subject1.bvh", kLafan + "push1_subject2.bvh"};
   o.validation_takes = std::vector<std::string>{};
-  o.init_from = old_path;
+  o.init_from = from;
   o.extra_keys = 0.5;
   o.known_root = 0.3;
   o.batch = 4;
-  o.steps = old.meta.training_step;  // no step: the checkpoint is the starting point
+  o.steps = from_step;
   o.quiet = true;
-  o.out = kTmp + "start.safetensors";
+  o.out = kTmp + name;
   for (const char* suffix : {"", ".resume", ".log.csv"}) fs::remove_all(o.out + suffix);
   Train(o);
+  return o;
+}
+
+TEST(ControlFineTune, StartsFromTheFunctionOfAModelWithoutTheMaskThenTrainsWithKeys) {
+  const std::string old_path = TrainModelWithoutMask().out;
+  const ModelFile old = LoadModelFile(old_path);
+  ASSERT_FALSE(DataOptionsOf(old.meta).known_mask);
+  TrainOptions o = StartFineTune(old_path, old.meta.training_step, "start.safetensors");
   const ModelFile start = LoadModelFile(o.out);
   EXPECT_EQ(start.meta.training_step, old.meta.training_step);
   EXPECT_EQ(start.meta.config.d_in, old.meta.config.d_in + kControlColumns);
@@ -216,20 +225,9 @@ TEST(ControlFineTune, StartsFromTheFunctionOfAModelWithoutTheMaskThenTrainsWithK
 // silk train --init-from the shipped model (as models/README.md's "Continue training" says):
 // the fine-tune's step 0 fills exactly as the shipped file, with and without keys.
 TEST(ControlFineTune, StartsFromTheShippedFunction) {
-  fs::create_directories(kTmp);
   const ModelFile shipped = LoadModelFile(kShipped);
-  TrainOptions o;
-  o.data = {kLafan + "walk4_subject1.bvh", kLafan + "push1_subject2.bvh"};
-  o.validation_takes = std::vector<std::string>{};
-  o.init_from = kShipped;
-  o.extra_keys = 0.5;
-  o.known_root = 0.3;
-  o.batch = 4;
-  o.steps = shipped.meta.training_step;  // no step: the checkpoint is the starting point
-  o.quiet = true;
-  o.out = kTmp + "shipped_start.safetensors";
-  for (const char* suffix : {"", ".resume", ".log.csv"}) fs::remove_all(o.out + suffix);
-  Train(o);
+  const TrainOptions o =
+      StartFineTune(kShipped, shipped.meta.training_step, "shipped_start.safetensors");
   const ModelFile start = LoadModelFile(o.out);
   EXPECT_EQ(start.meta.training_step, shipped.meta.training_step);
   EXPECT_EQ(start.meta.feature_layout.at("known_mask"), true);
@@ -263,18 +261,7 @@ namespace {
 // --init-from MODEL with MODEL.resume next to it at the same step: the fine-tune continues
 // that run's AdamW (moments of the old columns copied, the new columns' zero, the same step).
 TEST(ControlFineTune, ContinuesTheOptimiserOfTheRunItStartsFrom) {
-  fs::create_directories(kTmp);
-  TrainOptions o;
-  o.data = {kLafan + "walk4_subject1.bvh", kLafan + "push1_subject2.bvh"};
-  o.validation_takes = std::vector<std::string>{};
-  o.sizes = ModelConfig::Preset("tiny", 1, 1);
-  o.batch = 4;
-  o.steps = 3;
-  o.warmup = 2;
-  o.quiet = true;
-  o.out = kTmp + "base.safetensors";
-  for (const char* suffix : {"", ".resume", ".log.csv"}) fs::remove_all(o.out + suffix);
-  Train(o);
+  const TrainOptions o = TrainModelWithoutMask("base.safetensors");
   TrainOptions f = o;
   f.init_from = o.out;
   f.extra_keys = 0.5;
