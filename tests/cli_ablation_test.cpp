@@ -123,7 +123,7 @@ TEST(CliAblation, LocalPoseSpace) {
 }
 
 TEST(CliAblation, ShippedModelStillLoadsAsDefaults) {
-  // The shipped model predates the switches' implementation: it reads as all defaults.
+  // The shipped model was trained with every ablation switch at its default.
   const ModelFile file =
       LoadModelFile(std::string(SILK_SOURCE_DIR) + "/models/silk-small-lafan1.safetensors");
   EXPECT_EQ(file.meta.feature_layout.value("keypos", false), false);
