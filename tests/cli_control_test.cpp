@@ -141,6 +141,35 @@ TEST(CliControl, FootLockLowersNothingOutsideTheGap) {
   }
 }
 
+// The shipped model (the default) has the known-mask inputs: its keys and root path are the
+// input's bit for bit, and with them its gap is closer to the clip than without.
+TEST(CliControl, ShippedModelKeepsKeysAndTheRootPath) {
+  const std::string feat = kTmp + "shipped_in.feat";
+  ASSERT_EQ(Bash("$SILK bvh2feat " + kExample + " -o " + feat).exit_code, 0);
+  Result r = Bash("$SILK fill " + feat + " --gap 100:130 --key 112,120 --root keep -o " + kTmp +
+                  "shipped_keys.feat");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = Bash("$SILK fill " + feat + " --gap 100:130 -o " + kTmp + "shipped_plain.feat");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string in = ReadWholeFile(feat), keyed = ReadWholeFile(kTmp + "shipped_keys.feat");
+  EXPECT_EQ(FrameBytes(keyed, 112), FrameBytes(in, 112));
+  EXPECT_EQ(FrameBytes(keyed, 120), FrameBytes(in, 120));
+  const FeatureClip a = ParseFeatureStream(in, "in"), b = ParseFeatureStream(keyed, "keyed"),
+                    c = ParseFeatureStream(ReadWholeFile(kTmp + "shipped_plain.feat"), "plain");
+  double keyed_error = 0, plain_error = 0;
+  for (int f = 101; f < 130; ++f) {
+    for (int k = 0; k < 4; ++k) EXPECT_EQ(b.poses(f, k), a.poses(f, k)) << f;
+    for (int k = 4; k < a.poses.cols(); ++k) {
+      keyed_error += std::fabs(b.poses(f, k) - a.poses(f, k));
+      plain_error += std::fabs(c.poses(f, k) - a.poses(f, k));
+    }
+  }
+  std::printf("gap 100:130, mean |pose - input|: keys 112,120 + root %.4f, nothing given %.4f\n",
+              keyed_error / (29.0 * (a.poses.cols() - 4)),
+              plain_error / (29.0 * (a.poses.cols() - 4)));
+  EXPECT_LT(keyed_error, 0.8 * plain_error);
+}
+
 // A tiny model with the known-mask inputs: fill with keys and a root path, eval --keys mid and
 // --root keep (with the foot-skate column and the foot-lock row), draw the keys.
 TEST(CliControl, TinyControlModelFillsEvaluatesAndDraws) {
