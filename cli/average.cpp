@@ -44,8 +44,7 @@ int Run(const Args& args) {
   return 0;
 }
 
-const Registration kRegistration{"average", "mean of the weights of checkpoints of one run",
-                                 &Run};
+const Registration kRegistration{"average", "mean of the weights of checkpoints of one run", &Run};
 
 }  // namespace
 }  // namespace silk::cli

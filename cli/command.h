@@ -28,6 +28,11 @@ bool ParseOrHelp(const Args& args, const std::string& command, const std::string
                  const boost::program_options::positional_options_description& positional,
                  boost::program_options::variables_map& vm);
 
+// Throws silk::Error "--OPTION 'VALUE': expected a, b or c" unless `value` is one of `choices`
+// (named in the message in the order given).
+void CheckChoice(const std::string& option, const std::string& value,
+                 const std::vector<std::string>& choices);
+
 // Adds --gemm auto|clblast|cpu (the GEMM backend, lib/compute/gemm.h) to `options`. ParseOrHelp
 // applies it: the value replaces env SILK_GEMM for this process, which every runtime reads.
 void AddGemmOption(boost::program_options::options_description& options);

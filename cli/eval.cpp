@@ -207,13 +207,11 @@ int Run(const Args& args) {
   }
   const std::vector<int> lengths =
       ParseLengths(lengths_text, benchmark_options.test_window - benchmark_options.context - 1);
-  if (keys != "none" && keys != "mid") throw Error("--keys '" + keys + "': expected none or mid");
-  if (root != "none" && root != "keep") throw Error("--root '" + root + "': expected none or keep");
-  if (foot_lock != "off" && foot_lock != "auto")
-    throw Error("--foot-lock '" + foot_lock + "': expected off or auto");
+  CheckChoice("keys", keys, {"none", "mid"});
+  CheckChoice("root", root, {"none", "keep"});
+  CheckChoice("foot-lock", foot_lock, {"off", "auto"});
   if (foot_lock == "auto" && models.empty()) throw Error("--foot-lock auto needs a --model");
-  if (end_correction != "on" && end_correction != "off")
-    throw Error("--end-correction '" + end_correction + "': expected on or off");
+  CheckChoice("end-correction", end_correction, {"on", "off"});
   EvalCondition condition;
   condition.key_mid = keys == "mid";
   condition.root_keep = root == "keep";
@@ -238,9 +236,8 @@ int Run(const Args& args) {
       ZeroVelocityMethod(benchmark_options.context, condition, benchmark.forward),
       InterpolationMethod(benchmark_options.context, condition, benchmark.forward)};
   for (const std::string& model : models)
-    for (Method& m :
-         ModelMethods(model, benchmark, ik_mode, device, condition, foot_lock == "auto",
-                      end_correction == "on"))
+    for (Method& m : ModelMethods(model, benchmark, ik_mode, device, condition, foot_lock == "auto",
+                                  end_correction == "on"))
       methods.push_back(std::move(m));
   const double load_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

@@ -140,12 +140,10 @@ int Run(const Args& args) {
   if (vm.count("root") && root_option.empty())
     throw Error("--root: expected keep or a BVH file of the same skeleton");
   const std::string foot_lock = vm["foot-lock"].as<std::string>();
-  if (foot_lock != "auto" && foot_lock != "off")
-    throw Error("--foot-lock '" + foot_lock + "': expected auto or off");
+  CheckChoice("foot-lock", foot_lock, {"auto", "off"});
   if (vm.count("feet") && foot_lock != "auto") throw Error("--feet needs --foot-lock auto");
   const std::string end_correction = vm["end-correction"].as<std::string>();
-  if (end_correction != "on" && end_correction != "off")
-    throw Error("--end-correction '" + end_correction + "': expected on or off");
+  CheckChoice("end-correction", end_correction, {"on", "off"});
   ContactThresholds contacts;
   contacts.height = vm["contact-height"].as<double>();
   contacts.speed = vm["contact-speed"].as<double>();

@@ -74,6 +74,16 @@ bool ParseOrHelp(const Args& args, const std::string& command, const std::string
   return true;
 }
 
+void CheckChoice(const std::string& option, const std::string& value,
+                 const std::vector<std::string>& choices) {
+  for (const std::string& choice : choices)
+    if (value == choice) return;
+  std::string expected;
+  for (size_t i = 0; i < choices.size(); ++i)
+    expected += (i == 0 ? "" : i + 1 == choices.size() ? " or " : ", ") + choices[i];
+  throw Error("--" + option + " '" + value + "': expected " + expected);
+}
+
 void AddGemmOption(boost::program_options::options_description& options) {
   options.add_options()("gemm", boost::program_options::value<std::string>(),
                         "GEMM backend: auto (default; $SILK_GEMM, else as silk tune measured, "

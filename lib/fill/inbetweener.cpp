@@ -96,10 +96,14 @@ void Inbetweener::Predict(const std::vector<GapWindow>& windows,
       const size_t count = std::min(members.size() - begin, static_cast<size_t>(max_batch_));
       const int missing = frames - kContextFrames - 1;
       std::vector<float> input(count * frames * config.d_in, 0.0f);
+      // Each window's poses in its canonical frame: the input, and the truth the end correction
+      // meets.
+      std::vector<PoseMatrix> canonical(count);
       for (size_t k = 0; k < count; ++k) {
         const GapWindow& w = windows[members[begin + k]];
         const int pose_size = PoseSize(w.joints);
-        PoseMatrix poses = CanonicalWindowPoses(w);
+        canonical[k] = CanonicalWindowPoses(w);
+        PoseMatrix poses = canonical[k];
         const bool local = options_.pose_space == PoseSpace::kLocal;
         if (static_cast<int>(parents_.size()) != w.joints)
           throw Error(path_ + ": the model's skeleton has " + std::to_string(parents_.size()) +
@@ -157,16 +161,15 @@ void Inbetweener::Predict(const std::vector<GapWindow>& windows,
             all(t, c) = y[c] * norm_.output_std[c] + norm_.output_mean[c];
           if (options_.pose_space == PoseSpace::kLocal)
             RootPoseOfLocalPose(all.row(t).data(), parents_, all.row(t).data());
-        }
-        // A damaged model's output is refused here: the end correction could cancel it out.
-        for (int t = 0; t < frames; ++t)
+          // A damaged model's output is refused here: the end correction could cancel it out.
           for (int c = 0; c < pose_size; ++c)
             if (!FitsFloat32(all(t, c)))
               throw Error(path_ + ": the model's output (window row " + std::to_string(t) +
                           ", value " + std::to_string(c) +
                           ") is not finite or beyond float32: a damaged model file?");
+        }
         PoseMatrix rows = all.middleRows(kContextFrames, missing);
-        if (end_correction_) CorrectToKnownRows(w, CanonicalWindowPoses(w), all, &rows);
+        if (end_correction_) CorrectToKnownRows(w, canonical[k], all, &rows);
         WorldOfCanonical(w, &rows);
         ApplyKnownRows(w, &rows);  // keys and a given root path exactly as given
         (*generated)[members[begin + k]] = std::move(rows);

@@ -141,8 +141,8 @@ class TrainingRun {
   // ---- Set-up ----
   void CheckOptions() const;
   void LoadData();
-  bool MirrorThisRun() const;
-  void AddMirroredTakes();
+  std::optional<MirrorMap> MirrorMapOfThisRun() const;
+  void AddMirroredTakes(const MirrorMap& map);
   void CreateModel();
   void Resume();
   void StartFresh();
@@ -187,10 +187,11 @@ class TrainingRun {
   // The run's data options: o_.data_options with known_mask on for animator control (issue 18)
   // or when the --init-from model has it.
   DataOptions data_options_;
-  bool mirror_ = false;                  // the training takes are also used mirrored
-  bool control_ = false;                 // --extra-keys or --known-root above 0
-  std::optional<ModelFile> init_;        // --init-from
-  std::vector<WindowControl> controls_;  // this step's known frames / root path, all windows
+  bool mirror_ = false;                         // the training takes are also used mirrored
+  std::optional<silk::Checkpoint> checkpoint_;  // --resume: read in SetUp, used up by Resume
+  bool control_ = false;                        // --extra-keys or --known-root above 0
+  std::optional<ModelFile> init_;               // --init-from
+  std::vector<WindowControl> controls_;         // this step's known frames / root path, all windows
   ModelConfig config_;
   nlohmann::json training_options_, skeleton_json_, layout_json_;
 
@@ -255,6 +256,7 @@ void TrainingRun::SetUp() {
   resume_path_ = ResumePathOf(o_.out);
   if (o_.resume && !fs::exists(resume_path_))
     throw Error("--resume: no checkpoint " + resume_path_ + " to resume from");
+  if (o_.resume) checkpoint_ = LoadCheckpoint(o_.out);
   LoadData();
   CreateModel();
   if (o_.resume)
@@ -302,8 +304,10 @@ void TrainingRun::LoadData() {
   }
   corpus_ = LoadTrainingCorpus(files_, CachePathOf(o_.out), o_.data_options, &load_stats_);
   split_ = SplitTakes(corpus_, o_.validation_takes);
-  mirror_ = MirrorThisRun();
-  if (mirror_) AddMirroredTakes();
+  if (const std::optional<MirrorMap> map = MirrorMapOfThisRun()) {
+    mirror_ = true;
+    AddMirroredTakes(*map);
+  }
   window_length_ = WindowLengthFor(o_.data_options.max_missing);
   train_windows_ =
       MakeWindows(corpus_, split_.train, o_.data_options.window_offset, window_length_);
@@ -378,29 +382,26 @@ void TrainingRun::LoadData() {
   layout_json_ = FeatureLayoutJson(corpus_.skeleton, corpus_.rig, data_options_);
 }
 
-// --mirror on / off as given; auto: a resumed run as its checkpoint was, a new one when the rig
-// is left/right symmetric (else one line saying why not).
-bool TrainingRun::MirrorThisRun() const {
-  if (o_.mirror != MirrorMode::kAuto) return o_.mirror == MirrorMode::kOn;
-  if (o_.resume) return LoadResumeFile(resume_path_).state.value("mirror", false);
+// The rig's left/right pairing when this run trains on mirrored takes: --mirror on / off as
+// given; auto: a resumed run as its checkpoint was, a new one when the rig is left/right
+// symmetric (else one line saying why not).
+std::optional<MirrorMap> TrainingRun::MirrorMapOfThisRun() const {
+  const bool automatic = o_.mirror == MirrorMode::kAuto;
+  if (o_.mirror == MirrorMode::kOff ||
+      (automatic && o_.resume && !checkpoint_->resume.state.value("mirror", false)))
+    return std::nullopt;
   try {
-    MirrorMapOf(corpus_.skeleton, corpus_.rig);
-    return true;
+    return MirrorMapOf(corpus_.skeleton, corpus_.rig);
   } catch (const Error& e) {
+    if (!automatic || o_.resume) throw Error(std::string("--mirror: ") + e.what());
     Say(std::string("training without mirrored takes (--mirror auto): ") + e.what());
-    return false;
+    return std::nullopt;
   }
 }
 
 // A mirrored copy of every training take, after them in the corpus and in split_.train (so the
 // windows of the unmirrored takes keep their indices).
-void TrainingRun::AddMirroredTakes() {
-  MirrorMap map;
-  try {
-    map = MirrorMapOf(corpus_.skeleton, corpus_.rig);
-  } catch (const Error& e) {
-    throw Error(std::string("--mirror: ") + e.what());
-  }
+void TrainingRun::AddMirroredTakes(const MirrorMap& map) {
   const std::vector<int> originals = split_.train;
   for (int t : originals) {
     Take mirrored = corpus_.takes[t];
@@ -427,7 +428,7 @@ void TrainingRun::CreateModel() {
 }
 
 void TrainingRun::Resume() {
-  silk::Checkpoint checkpoint = LoadCheckpoint(o_.out);
+  const silk::Checkpoint& checkpoint = *checkpoint_;
   const ResumeFile& resume = checkpoint.resume;
   const nlohmann::json& s = resume.state;
   if (s.at("config") != ModelConfigJson(config_))
@@ -471,6 +472,7 @@ void TrainingRun::Resume() {
   validation_position_ = s.value("validation_position_error", -1.0);
   elapsed_before_ = s.value("elapsed_seconds", 0.0);
   Say("resuming " + resume_path_ + " at step " + std::to_string(step_));
+  checkpoint_.reset();  // its weights and moments are on the device now
 }
 
 void TrainingRun::StartFresh() {
