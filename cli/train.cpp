@@ -29,7 +29,7 @@ int RunTrain(const Args& args) {
   namespace po = boost::program_options;
   TrainOptions o;
   std::string preset = "small", subjects, validation, pose_space = "root", velocity = "input",
-              fill = "zeros", mirror = "auto";
+              fill = "zeros", mirror = "auto", gap_draw;
   int d_model = 0, layers = 0, heads = 0, d_ff = 0;
   po::options_description opts("options");
   opts.add_options()("data", po::value(&o.data)->required()->multitoken(),
@@ -86,6 +86,10 @@ int RunTrain(const Args& args) {
       "auto | on | off: also train on every training take mirrored left/right (joints paired "
       "by name; needs a symmetric rest pose, as LaFAN1's). auto: when the rig is symmetric "
       "(a resumed run: as its checkpoint); --mirror alone: on")(
+      "gap-draw", po::value(&gap_draw),
+      "uniform | inverse: how each step draws its gap length in 5..max-missing; inverse: "
+      "with probability proportional to 1/length, so short gaps come more often (default: "
+      "uniform, the design's; a resumed run: as its checkpoint)")(
       "init-from", po::value(&o.init_from),
       "start from this model file's weights, statistics, sizes and step (fine-tune; new input "
       "columns start at zero)");
@@ -105,6 +109,7 @@ int RunTrain(const Args& args) {
   o.data_options.velocity = ParseVelocityMode(velocity);
   o.data_options.fill = ParseMissingFill(fill);
   o.mirror = ParseMirrorMode(mirror);
+  if (vm.count("gap-draw")) o.gap_draw = ParseGapDraw(gap_draw);
   o.sizes = ModelConfig::Preset(preset, 1, 1);
   if (d_model || layers || heads || d_ff) o.sizes.preset = "custom";
   if (d_model) o.sizes.d_model = d_model;

@@ -415,6 +415,49 @@ TEST(CliTrain, MirrorDoublesTheTrainingWindowsAndRefusesAnAsymmetricRig) {
   EXPECT_FALSE(fs::exists(bandai));
 }
 
+// --gap-draw inverse: other gap lengths, so other weights from the same start and windows; the
+// choice is in the model's options and the resume file, and a resumed run keeps it unless told.
+TEST(CliTrain, GapDrawInverseIsRecordedKeptOnResumeAndChangesTheTraining) {
+  const std::string uniform = FreshModel("gap-uniform"), inverse = FreshModel("gap-inverse");
+  const std::string args = kData + " --log-every 1 --validate-every 1000 --mirror off ";
+  Result r = Silk(args + "--steps 3 -o " + uniform, "gap-uniform");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = Silk(args + "--steps 3 --gap-draw inverse -o " + inverse, "gap-inverse");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const ModelFile a = LoadModelFile(uniform), b = LoadModelFile(inverse);
+  EXPECT_FALSE(a.meta.training_options.contains("gap_draw"));
+  EXPECT_EQ(b.meta.training_options.at("gap_draw"), "inverse");
+  EXPECT_EQ(a.meta.training_options.at("train_windows"),
+            b.meta.training_options.at("train_windows"));
+  EXPECT_EQ(LoadResumeFile(uniform + ".resume").state.at("gap_draw"), "uniform");
+  EXPECT_EQ(LoadResumeFile(inverse + ".resume").state.at("gap_draw"), "inverse");
+  // Same seed, same windows: only the gap lengths differ, and with them the weights.
+  const std::string name = "layers.0.f1.weight";
+  ASSERT_TRUE(a.tensors.count(name)) << name;
+  EXPECT_NE(a.tensors.at(name).data, b.tensors.at(name).data);
+
+  r = Silk(args + "--steps 4 --resume -o " + inverse, "gap-inverse-resume");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(r.err.find("gap lengths"), std::string::npos) << r.err;
+  EXPECT_EQ(LoadModelFile(inverse).meta.training_options.at("gap_draw"), "inverse");
+  r = Silk(args + "--steps 5 --resume --gap-draw uniform -o " + inverse, "gap-inverse-to-uniform");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("the checkpoint drew its gap lengths inverse; going on with --gap-draw "
+                       "uniform"),
+            std::string::npos)
+      << r.err;
+  EXPECT_EQ(LoadResumeFile(inverse + ".resume").state.at("gap_draw"), "uniform");
+  EXPECT_FALSE(LoadModelFile(inverse).meta.training_options.contains("gap_draw"));
+
+  const std::string bad = FreshModel("gap-bad");
+  r = Silk(args + "--steps 1 --gap-draw short -o " + bad, "gap-bad");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_EQ(LineCount(r.err), 1) << r.err;
+  EXPECT_NE(r.err.find("--gap-draw 'short': expected uniform or inverse"), std::string::npos)
+      << r.err;
+  EXPECT_FALSE(fs::exists(bad));
+}
+
 // Non-zero exit, exactly one line on stderr mentioning `names`, no model or resume file.
 void ExpectCleanFailure(const std::string& data, const std::vector<std::string>& names,
                         const std::string& name) {

@@ -607,4 +607,56 @@ TEST(TrainingData, UnimplementedSwitchesAreRefused) {
 }
 
 }  // namespace
+
+// --gap-draw uniform is the design's draw, the one every run before the option made (the same
+// lengths from the same generator state).
+TEST(GapDraw, UniformIsTheDesignsDraw) {
+  std::mt19937_64 rng(11), reference(11);
+  for (int i = 0; i < 1000; ++i) {
+    const int m = DrawMissingLength(rng, 45, GapDraw::kUniform);
+    EXPECT_EQ(m, std::uniform_int_distribution<int>(kMinMissing, 45)(reference));
+  }
+  EXPECT_EQ(rng, reference);
+  std::mt19937_64 a(5), b(5);
+  for (int i = 0; i < 100; ++i) EXPECT_EQ(DrawMissingLength(a), DrawMissingLength(b, kMaxMissing));
+}
+
+// --gap-draw inverse: length M in 5..max with probability (1/M) / sum(1/k), each within 5
+// standard deviations over 400,000 draws; one 64-bit number per draw, so a resumed generator
+// goes on with the same lengths.
+TEST(GapDraw, InverseDrawsEachLengthInProportionToOneOverIt) {
+  for (int max_missing : {45, 30, 5}) {
+    std::mt19937_64 rng(21);
+    const int draws = 400000;
+    std::vector<int> count(max_missing + 1, 0);
+    for (int i = 0; i < draws; ++i) {
+      const int m = DrawMissingLength(rng, max_missing, GapDraw::kInverse);
+      ASSERT_GE(m, kMinMissing);
+      ASSERT_LE(m, max_missing);
+      ++count[m];
+    }
+    std::mt19937_64 consumed(21);
+    consumed.discard(draws);
+    EXPECT_EQ(rng, consumed);
+    double total = 0;
+    for (int m = kMinMissing; m <= max_missing; ++m) total += 1.0 / m;
+    for (int m = kMinMissing; m <= max_missing; ++m) {
+      const double p = (1.0 / m) / total;
+      EXPECT_NEAR(count[m], p * draws, 5 * std::sqrt(draws * p * (1 - p)) + 1e-9)
+          << "length " << m << " of 5.." << max_missing;
+    }
+  }
+  // 5..45: five-frame gaps nine times as often as 45-frame ones; 5..15 in about 54 % of steps.
+  double total = 0, short_gaps = 0;
+  for (int m = kMinMissing; m <= 45; ++m) total += 1.0 / m;
+  for (int m = kMinMissing; m <= 15; ++m) short_gaps += 1.0 / m;
+  EXPECT_NEAR(short_gaps / total, 0.54, 0.01);
+  EXPECT_NEAR((1.0 / 5) / total, 0.086, 0.001);
+
+  EXPECT_EQ(ParseGapDraw("uniform"), GapDraw::kUniform);
+  EXPECT_EQ(ParseGapDraw("inverse"), GapDraw::kInverse);
+  EXPECT_STREQ(GapDrawName(GapDraw::kInverse), "inverse");
+  EXPECT_EQ(ErrorOf([] { ParseGapDraw("log"); }), "--gap-draw 'log': expected uniform or inverse");
+}
+
 }  // namespace silk

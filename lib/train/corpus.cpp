@@ -518,8 +518,28 @@ std::vector<WindowControl> DrawWindowControls(uint64_t seed, int64_t step, int c
   return controls;
 }
 
-int DrawMissingLength(std::mt19937_64& rng, int max_missing) {
-  return std::uniform_int_distribution<int>(kMinMissing, max_missing)(rng);
+GapDraw ParseGapDraw(const std::string& text) {
+  if (text == "uniform") return GapDraw::kUniform;
+  if (text == "inverse") return GapDraw::kInverse;
+  throw Error("--gap-draw '" + text + "': expected uniform or inverse");
+}
+
+const char* GapDrawName(GapDraw draw) { return draw == GapDraw::kUniform ? "uniform" : "inverse"; }
+
+int DrawMissingLength(std::mt19937_64& rng, int max_missing, GapDraw draw) {
+  if (draw == GapDraw::kUniform)
+    return std::uniform_int_distribution<int>(kMinMissing, max_missing)(rng);
+  // One 53-bit uniform in [0, sum of 1/M) walked through the cumulative weights: the same
+  // lengths from the same generator with any standard library (its distributions may differ).
+  double total = 0;
+  for (int m = kMinMissing; m <= max_missing; ++m) total += 1.0 / m;
+  const double u = static_cast<double>(rng() >> 11) * 0x1p-53 * total;
+  double cumulative = 0;
+  for (int m = kMinMissing; m < max_missing; ++m) {
+    cumulative += 1.0 / m;
+    if (u < cumulative) return m;
+  }
+  return max_missing;
 }
 
 WindowSampler::WindowSampler(std::vector<WindowRef> windows, uint64_t seed)

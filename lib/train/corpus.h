@@ -146,8 +146,15 @@ Batch MakeBatch(const TrainingCorpus& corpus, const std::vector<WindowRef>& wind
 // runs draw the same.
 std::vector<WindowControl> DrawWindowControls(uint64_t seed, int64_t step, int count, int missing,
                                               double extra_keys, double known_root);
-// Uniform in kMinMissing..max_missing from the caller's generator.
-int DrawMissingLength(std::mt19937_64& rng, int max_missing = kMaxMissing);
+// How a training step draws its gap length M in kMinMissing..max_missing (--gap-draw): uniform
+// (the design's), or inverse: with probability proportional to 1/M, so short gaps come more
+// often (docs/training.md, "Session 12").
+enum class GapDraw { kUniform, kInverse };
+GapDraw ParseGapDraw(const std::string& text);  // uniform | inverse; throws silk::Error
+const char* GapDrawName(GapDraw draw);
+// One gap length from the caller's generator, drawn as `draw` says.
+int DrawMissingLength(std::mt19937_64& rng, int max_missing = kMaxMissing,
+                      GapDraw draw = GapDraw::kUniform);
 
 // Deterministic data order: epoch e visits the windows in a Fisher-Yates permutation driven
 // by std::mt19937_64(seed + e); batches run on across epoch ends, so all are full. The

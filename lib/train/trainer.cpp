@@ -188,6 +188,7 @@ class TrainingRun {
   // or when the --init-from model has it.
   DataOptions data_options_;
   bool mirror_ = false;                         // the training takes are also used mirrored
+  GapDraw gap_draw_ = GapDraw::kUniform;        // --gap-draw, or the resumed checkpoint's
   std::optional<silk::Checkpoint> checkpoint_;  // --resume: read in SetUp, used up by Resume
   bool control_ = false;                        // --extra-keys or --known-root above 0
   std::optional<ModelFile> init_;               // --init-from
@@ -367,6 +368,19 @@ void TrainingRun::LoadData() {
                        {"train_windows", train_windows_.size()},
                        {"validation_windows", validation_windows_.size()}};
   if (mirror_) training_options_["mirror"] = true;
+  // --gap-draw as given; without it a resumed run draws as its checkpoint did (one from before
+  // the option drew uniformly).
+  if (o_.resume) {
+    const GapDraw resumed =
+        ParseGapDraw(checkpoint_->resume.state.value("gap_draw", std::string("uniform")));
+    gap_draw_ = o_.gap_draw.value_or(resumed);
+    if (gap_draw_ != resumed)
+      Say(std::string("the checkpoint drew its gap lengths ") + GapDrawName(resumed) +
+          "; going on with --gap-draw " + GapDrawName(gap_draw_));
+  } else {
+    gap_draw_ = o_.gap_draw.value_or(GapDraw::kUniform);
+  }
+  if (gap_draw_ != GapDraw::kUniform) training_options_["gap_draw"] = GapDrawName(gap_draw_);
   if (control_) {
     training_options_["extra_keys"] = o_.extra_keys;
     training_options_["known_root"] = o_.known_root;
@@ -709,7 +723,7 @@ TrainResult TrainingRun::Loop() {
 // summed in the shard tree's order (over the ranks too), then AdamW. Returns whether some rank
 // was asked to stop.
 bool TrainingRun::TrainStep() {
-  const int missing = DrawMissingLength(rng_, o_.data_options.max_missing);
+  const int missing = DrawMissingLength(rng_, o_.data_options.max_missing, gap_draw_);
   // Every rank draws the whole global batch (the same windows whatever the number of ranks)
   // and trains on its block of shards.
   const std::vector<WindowRef> windows = sampler_->Next(global_batch_);
@@ -940,6 +954,7 @@ void TrainingRun::WriteCheckpoint() {
                   {"sampler_index", position.index},
                   {"max_missing", o_.data_options.max_missing},
                   {"mirror", mirror_},
+                  {"gap_draw", GapDrawName(gap_draw_)},
                   {"seed", o_.seed},
                   {"adam_step", optimiser_->step()},
                   {"validation_loss", validation_loss_},

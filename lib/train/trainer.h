@@ -64,6 +64,9 @@ struct TrainOptions {
   // since it measurably helped (session 11): on when the rig is left/right symmetric, else off
   // with a line on stderr; a resumed run keeps its checkpoint's setting.
   MirrorMode mirror = MirrorMode::kAuto;
+  // --gap-draw: how each step draws its gap length (lib/train/corpus.h). nullopt: a new run
+  // draws uniformly (the design's), a resumed one as its checkpoint did.
+  std::optional<GapDraw> gap_draw;
   // --init-from MODEL: start from that model file's weights, normalisation, sizes and step
   // (the learning-rate schedule goes on from it; fresh AdamW moments). Input columns the file
   // lacks (the known-mask ones) start with zero weights, so step 0 computes the file's function.
