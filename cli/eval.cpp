@@ -14,6 +14,7 @@
 #include "cli/command.h"
 #include "dataio/bvh.h"
 #include "dataio/ik.h"
+#include "dataio/mirror.h"
 #include "lib/eval/lafan1.h"
 #include "lib/eval/methods.h"
 #include "lib/eval/metrics.h"
@@ -50,10 +51,13 @@ std::vector<int> ParseLengths(const std::string& text, int max_length) {
 std::vector<Method> ModelMethods(const std::string& model_path, const Benchmark& benchmark,
                                  const std::string& ik_mode, const std::string& device,
                                  const EvalCondition& condition, bool foot_lock,
-                                 bool end_correction) {
+                                 bool end_correction, MirrorMode mirror_average, bool* averaged) {
   const Skeleton skeleton = ReadBvhFile(benchmark.test_files.at(0)).skeleton;
   auto model = std::make_shared<Inbetweener>(model_path, device);
   model->set_end_correction(end_correction);
+  model->set_mirror_average(
+      MirrorMapFor(mirror_average, skeleton, model->rig(), "--mirror-average"));
+  *averaged = model->mirror_average();
   std::string name = model_path.substr(model_path.find_last_of('/') + 1);
   const std::vector<IkChain> chains = FindIkChains(skeleton, ParseIkMode(ik_mode));
   std::vector<Method> methods{
@@ -109,7 +113,7 @@ void PrintTable(const Benchmark& benchmark, const BenchmarkOptions& options,
 
 void PrintJson(const Benchmark& benchmark, const BenchmarkOptions& options,
                const std::vector<int>& lengths, const std::vector<MethodScores>& scores,
-               const EvalCondition& condition, bool end_correction) {
+               const EvalCondition& condition, bool end_correction, bool mirror_average) {
   nlohmann::ordered_json out;
   out["protocol"] = "lafan1";
   out["data"] = options.folders;
@@ -127,6 +131,7 @@ void PrintJson(const Benchmark& benchmark, const BenchmarkOptions& options,
   out["keys"] = condition.key_mid ? "mid" : "none";
   out["root"] = condition.root_keep ? "keep" : "none";
   out["end_correction"] = end_correction;
+  out["mirror_average"] = mirror_average;
   std::vector<std::string> feet;
   const Skeleton skeleton = ReadBvhFile(benchmark.test_files.at(0)).skeleton;
   for (int foot : benchmark.feet) feet.push_back(skeleton.joints[foot].name);
@@ -159,7 +164,8 @@ int Run(const Args& args) {
   po::options_description options("Options");
   std::vector<std::string> folders, models;
   std::string train, test, lengths_text, forward_text, ik_mode, device,
-      keys = "none", root = "none", foot_lock = "off", end_correction = "on";
+      keys = "none", root = "none", foot_lock = "off", end_correction = "on",
+      mirror_average = "auto";
   options.add_options()(
       "data", po::value(&folders)->multitoken()->composing()->required(),
       "folder(s) with LaFAN1-style BVH files named <theme><take>_subject<N>[_...].bvh (required)")(
@@ -185,7 +191,10 @@ int Run(const Args& args) {
       "off | auto: also score each --model with silk fill's --foot-lock auto")(
       "end-correction", po::value(&end_correction)->default_value(end_correction),
       "on | off: each --model's output shifted to meet the given frames, as silk fill does "
-      "(on), or the raw output (off)");
+      "(on), or the raw output (off)")(
+      "mirror-average", po::value(&mirror_average)->default_value(mirror_average),
+      "auto | on | off: each --model also fills every gap mirrored left/right and averages "
+      "the two fills, as silk fill does (auto: when the rig is left/right symmetric)");
   AddGemmOption(options);
   po::variables_map vm;
   if (!ParseOrHelp(args, "eval", "--data DIR [DIR ...] [options]",
@@ -212,6 +221,7 @@ int Run(const Args& args) {
   CheckChoice("foot-lock", foot_lock, {"off", "auto"});
   if (foot_lock == "auto" && models.empty()) throw Error("--foot-lock auto needs a --model");
   CheckChoice("end-correction", end_correction, {"on", "off"});
+  const MirrorMode mirror_mode = ParseMirrorMode(mirror_average, "--mirror-average");
   EvalCondition condition;
   condition.key_mid = keys == "mid";
   condition.root_keep = root == "keep";
@@ -235,9 +245,10 @@ int Run(const Args& args) {
       GroundTruthMethod(benchmark_options.context),
       ZeroVelocityMethod(benchmark_options.context, condition, benchmark.forward),
       InterpolationMethod(benchmark_options.context, condition, benchmark.forward)};
+  bool averaged = false;  // the mirror average is on (the same for every model of one rig)
   for (const std::string& model : models)
     for (Method& m : ModelMethods(model, benchmark, ik_mode, device, condition, foot_lock == "auto",
-                                  end_correction == "on"))
+                                  end_correction == "on", mirror_mode, &averaged))
       methods.push_back(std::move(m));
   const double load_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -256,13 +267,17 @@ int Run(const Args& args) {
     scores.push_back(s);
   }
   if (vm.count("json")) {
-    PrintJson(benchmark, benchmark_options, lengths, scores, condition, end_correction == "on");
+    PrintJson(benchmark, benchmark_options, lengths, scores, condition, end_correction == "on",
+              averaged);
   } else {
     const std::string model_output =
-        models.empty() ? ""
-        : end_correction == "on"
-            ? "end correction on, as silk fill writes it (--end-correction off: the raw output)"
-            : "raw (--end-correction off)";
+        models.empty()
+            ? ""
+            : (end_correction == "on" ? "end correction on, as silk fill writes it "
+                                        "(--end-correction off: the raw output)"
+                                      : "raw (--end-correction off)") +
+                  std::string(averaged ? "; mirror average (--mirror-average off: one fill)"
+                                       : "; one fill (no mirror average)");
     PrintTable(benchmark, benchmark_options, lengths, scores, conditions, model_output);
   }
   return 0;

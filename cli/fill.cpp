@@ -15,6 +15,7 @@
 #include "dataio/feature_stream.h"
 #include "dataio/features.h"
 #include "dataio/ik.h"
+#include "dataio/mirror.h"
 #include "dataio/reconstruct.h"
 #include "lib/fill/inbetweener.h"
 #include "lib/util/atomic_file.h"
@@ -37,9 +38,12 @@ std::string DefaultModelPath() {
   return env && *env ? env : SILK_DEFAULT_MODEL;
 }
 
-// The trained model as a PoseFiller, checked against the clip's skeleton and rig.
-PoseFiller ModelFiller(Inbetweener& model, const Skeleton& skeleton, const FeatureRig& rig) {
+// The trained model as a PoseFiller, checked against the clip's skeleton and rig, with the
+// mirror average `mirror` asks for (docs/fill.md, "Mirror average").
+PoseFiller ModelFiller(Inbetweener& model, const Skeleton& skeleton, const FeatureRig& rig,
+                       MirrorMode mirror) {
   model.CheckInput(skeleton, rig);
+  model.set_mirror_average(MirrorMapFor(mirror, skeleton, model.rig(), "--mirror-average"));
   return model.Filler();
 }
 
@@ -111,7 +115,10 @@ int Run(const Args& args) {
       "end-correction", po::value<std::string>()->default_value("on"),
       "on: the model's output is shifted to meet the frames it is given (its error at the "
       "start keyframe, the keys and the target, faded in and out across the gap); off: the raw "
-      "output");
+      "output")("mirror-average", po::value<std::string>()->default_value("auto"),
+                "auto | on | off: also fill every gap mirrored left/right and average the two "
+                "fills (twice the model's work; auto: when the rig is left/right symmetric; a "
+                "gap with --root is filled once)");
   po::positional_options_description positional;
   positional.add("input", 1);
   AddGemmOption(options);
@@ -144,6 +151,8 @@ int Run(const Args& args) {
   if (vm.count("feet") && foot_lock != "auto") throw Error("--feet needs --foot-lock auto");
   const std::string end_correction = vm["end-correction"].as<std::string>();
   CheckChoice("end-correction", end_correction, {"on", "off"});
+  const MirrorMode mirror_average =
+      ParseMirrorMode(vm["mirror-average"].as<std::string>(), "--mirror-average");
   ContactThresholds contacts;
   contacts.height = vm["contact-height"].as<double>();
   contacts.speed = vm["contact-speed"].as<double>();
@@ -248,13 +257,14 @@ int Run(const Args& args) {
     if (control_wanted) {
       const PoseMatrix clip_poses = root_option.empty() ? PoseMatrix() : PosesOf(motion, rig);
       const FillControl control = make_control(motion.skeleton, rig, &clip_poses, gaps);
-      const PoseFiller filler =
-          interp ? InterpolationFiller() : ModelFiller(*model, motion.skeleton, rig);
+      const PoseFiller filler = interp ? InterpolationFiller()
+                                       : ModelFiller(*model, motion.skeleton, rig, mirror_average);
       FillMotion(&motion, rig, gaps, filler, chains, control);
     } else if (interp) {
       InterpolateMotionGaps(&motion, gaps);
     } else {
-      FillMotion(&motion, rig, gaps, ModelFiller(*model, motion.skeleton, rig), chains);
+      FillMotion(&motion, rig, gaps, ModelFiller(*model, motion.skeleton, rig, mirror_average),
+                 chains);
     }
     if (output_format == Format::kBvh) {
       WriteFileAtomically(output, FormatBvh(motion));
@@ -273,8 +283,9 @@ int Run(const Args& args) {
     const std::vector<IkChain> chains =
         vm.count("ik-chains") ? ParseIkChains(skeleton, vm["ik-chains"].as<std::string>())
                               : FindIkChains(skeleton, ik_mode);
-    const PoseFiller filler =
-        interp ? InterpolationFiller() : ModelFiller(*model, skeleton, clip.header.rig);
+    const PoseFiller filler = interp
+                                  ? InterpolationFiller()
+                                  : ModelFiller(*model, skeleton, clip.header.rig, mirror_average);
     const FillControl control = make_control(skeleton, clip.header.rig, &clip.poses, gaps);
     FillPoses(&clip.poses, 1.0 / clip.header.frame_time, gaps, filler, control);
     if (output_format == Format::kFeat) {

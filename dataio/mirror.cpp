@@ -142,4 +142,22 @@ void MirrorPose(const MirrorMap& map, const FeatureRig& rig, const double* pose,
   PoseOfGlobal(mirrored, rig, out);
 }
 
+MirrorMode ParseMirrorMode(const std::string& text, const std::string& option) {
+  if (text == "auto") return MirrorMode::kAuto;
+  if (text == "on") return MirrorMode::kOn;
+  if (text == "off") return MirrorMode::kOff;
+  throw Error(option + " '" + text + "': expected auto, on or off");
+}
+
+std::optional<MirrorMap> MirrorMapFor(MirrorMode mode, const Skeleton& skeleton,
+                                      const FeatureRig& rig, const std::string& option) {
+  if (mode == MirrorMode::kOff) return std::nullopt;
+  try {
+    return MirrorMapOf(skeleton, rig);
+  } catch (const Error& e) {
+    if (mode == MirrorMode::kOn) throw Error(option + ": " + e.what());
+    return std::nullopt;
+  }
+}
+
 }  // namespace silk

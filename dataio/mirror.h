@@ -6,6 +6,7 @@
 // sides are mirror images in the rest pose (LaFAN1's) can be mirrored. See docs/training.md,
 // "Mirroring".
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -41,5 +42,14 @@ MirrorMap MirrorMapOf(const Skeleton& skeleton, const FeatureRig& rig);
 // (M the world reflection, S = rest_reflection), each joint moved to its partner's place, then
 // the features computed again (PoseOfGlobal, so the facing is the mirrored pelvis's).
 void MirrorPose(const MirrorMap& map, const FeatureRig& rig, const double* pose, double* out);
+
+// auto | on | off of the options that mirror (silk train --mirror, silk fill and silk eval
+// --mirror-average). ParseMirrorMode throws silk::Error naming `option` for another word.
+enum class MirrorMode { kAuto, kOn, kOff };
+MirrorMode ParseMirrorMode(const std::string& text, const std::string& option = "--mirror");
+// The pairing a mode asks for: off none; on MirrorMapOf (its error, prefixed with `option`,
+// for an asymmetric rig); auto MirrorMapOf where the rig is symmetric, else none.
+std::optional<MirrorMap> MirrorMapFor(MirrorMode mode, const Skeleton& skeleton,
+                                      const FeatureRig& rig, const std::string& option);
 
 }  // namespace silk

@@ -185,8 +185,8 @@ TEST(CliFill, EndCorrectionChangesOnlyTheGapAndMeetsTheGivenFrames) {
   const char* settings[2] = {"on", "off"};
   for (int i = 0; i < 2; ++i) {
     const std::string out = kTmp + "ends_" + settings[i] + ".feat";
-    const Result r = Bash("silk fill " + in + " --gap 100:130 --end-correction " + settings[i] +
-                          " -o " + out);
+    const Result r =
+        Bash("silk fill " + in + " --gap 100:130 --end-correction " + settings[i] + " -o " + out);
     ASSERT_EQ(r.exit_code, 0) << r.err;
     filled[i] = ReadFeatureStreamFile(out);
   }
@@ -216,6 +216,63 @@ TEST(CliFill, EndCorrectionChangesOnlyTheGapAndMeetsTheGivenFrames) {
   EXPECT_NE(bad.err.find("--end-correction 'maybe': expected on or off"), std::string::npos)
       << bad.err;
   EXPECT_FALSE(std::filesystem::exists(kTmp + "ends_bad.feat"));
+}
+
+// --mirror-average (docs/fill.md, "Mirror average"): auto, the default, averages for LaFAN1's
+// symmetric rig; off is the single fill; only the gap changes. A model of an asymmetric rig
+// (Bandai Namco's, a tiny one trained here) fills once under auto and is refused under on.
+TEST(CliFill, MirrorAverageIsTheDefaultChangesOnlyTheGapAndNeedsASymmetricRig) {
+  const std::string in = kTmp + "mirror_in.feat";
+  ASSERT_EQ(Bash("silk bvh2feat " + kExample + " -o " + in).exit_code, 0);
+  const FeatureClip original = ReadFeatureStreamFile(in);
+  PoseMatrix filled[3];
+  const char* settings[3] = {"", " --mirror-average on", " --mirror-average off"};
+  for (int i = 0; i < 3; ++i) {
+    const std::string out = kTmp + "mirror_" + std::to_string(i) + ".feat";
+    const Result r = Bash("silk fill " + in + " --gap 100:130" + settings[i] + " -o " + out);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    filled[i] = ReadFeatureStreamFile(out).poses;
+  }
+  EXPECT_EQ(filled[0], filled[1]);
+  for (int f = 0; f < 300; ++f) {
+    if (f <= 100 || f >= 130) {
+      EXPECT_EQ(filled[0].row(f), original.poses.row(f)) << f;
+      EXPECT_EQ(filled[2].row(f), original.poses.row(f)) << f;
+    } else {
+      EXPECT_GT((filled[0].row(f) - filled[2].row(f)).cwiseAbs().maxCoeff(), 1e-4) << f;
+    }
+  }
+  const Result bad = Bash("silk fill " + in + " --gap 100:130 --mirror-average maybe -o " + kTmp +
+                          "mirror_bad.feat");
+  EXPECT_EQ(bad.exit_code, 1);
+  EXPECT_EQ(test::StderrLines(bad.err), 1) << bad.err;
+  EXPECT_NE(bad.err.find("--mirror-average 'maybe': expected auto, on or off"), std::string::npos)
+      << bad.err;
+  EXPECT_FALSE(std::filesystem::exists(kTmp + "mirror_bad.feat"));
+
+  const std::string bandai = std::string(SILK_SHARED_DATA) + "/bandai-namco-1/";
+  const std::string model = kTmp + "mirror_bandai.safetensors";
+  std::filesystem::remove(model);
+  std::filesystem::remove(model + ".resume");
+  const Result trained = Bash("silk train --data " + bandai + "dataset-1_bow_active_001.bvh " +
+                              bandai + "dataset-1_bye_active_001.bvh --validation-takes \"\" " +
+                              "--preset tiny --batch 4 --steps 2 -o " + model);
+  ASSERT_EQ(trained.exit_code, 0) << trained.err;
+  const std::string clip = bandai + "dataset-1_bow_active_001.bvh --gap 20:40 --model " + model;
+  const std::string out = kTmp + "mirror_bandai.bvh";
+  std::filesystem::remove(out);
+  const Result refused = Bash("silk fill " + clip + " --mirror-average on -o " + out);
+  EXPECT_EQ(refused.exit_code, 1);
+  EXPECT_EQ(test::StderrLines(refused.err), 1) << refused.err;
+  EXPECT_NE(refused.err.find("--mirror-average: the skeleton is not left/right symmetric"),
+            std::string::npos)
+      << refused.err;
+  EXPECT_FALSE(std::filesystem::exists(out));
+  const Result automatic = Bash("silk fill " + clip + " -o " + out);
+  ASSERT_EQ(automatic.exit_code, 0) << automatic.err;
+  const Result single = Bash("silk fill " + clip + " --mirror-average off -o " + out + ".off.bvh");
+  ASSERT_EQ(single.exit_code, 0) << single.err;
+  EXPECT_EQ(ReadBvhFile(out).values, ReadBvhFile(out + ".off.bvh").values);  // auto: one fill
 }
 
 TEST(CliFill, OutputFormatFromSuffixOptionOrInput) {

@@ -111,15 +111,22 @@ TEST(CliModel, EvalScoresTheModelNextToTheBaselines) {
   const std::string dump = j.at("methods").dump();
   EXPECT_NE(dump.find("tiny.safetensors"), std::string::npos);
   EXPECT_EQ(j.at("end_correction"), true);
-  // The raw output scores otherwise, and the table says which it scored.
-  const Result raw = Bash("$SILK eval --data " + kData +
-                          "/lafan1 --lengths 5 --end-correction off --model " + model);
+  EXPECT_EQ(j.at("mirror_average"), true);  // auto, and LaFAN1's rig is symmetric
+  // The raw single fill scores otherwise, and the table says which it scored.
+  const Result raw =
+      Bash("$SILK eval --data " + kData +
+           "/lafan1 --lengths 5 --end-correction off --mirror-average off --model " + model);
   ASSERT_EQ(raw.exit_code, 0) << raw.err;
-  EXPECT_NE(raw.out.find("model output: raw (--end-correction off)"), std::string::npos)
+  EXPECT_NE(raw.out.find("model output: raw (--end-correction off); one fill (no mirror average)"),
+            std::string::npos)
       << raw.out;
   const Result table = Bash("$SILK eval --data " + kData + "/lafan1 --lengths 5 --model " + model);
   ASSERT_EQ(table.exit_code, 0) << table.err;
-  EXPECT_NE(table.out.find("model output: end correction on"), std::string::npos) << table.out;
+  EXPECT_NE(table.out.find("model output: end correction on, as silk fill writes it "
+                           "(--end-correction off: the raw output); mirror average "
+                           "(--mirror-average off: one fill)"),
+            std::string::npos)
+      << table.out;
   auto model_row = [](const std::string& text) {
     return text.substr(text.find("tiny.safetensors"));
   };

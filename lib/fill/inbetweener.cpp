@@ -69,8 +69,60 @@ void CorrectToKnownRows(const GapWindow& window, const PoseMatrix& truth, const 
   }
 }
 
+namespace {
+
+// The mirror image of a window without a given root path: its known pose rows (context, keys,
+// target) and the frames around it mirrored, the velocities computed again from them.
+GapWindow MirroredWindow(const GapWindow& w, const MirrorMap& map, const FeatureRig& rig) {
+  GapWindow m = w;
+  auto mirror = [&](const double* pose, double* out) { MirrorPose(map, rig, pose, out); };
+  for (int t = 0; t < m.poses.rows(); ++t)
+    if (t < kContextFrames || t == w.target_row() || w.is_key_row(t))
+      mirror(w.poses.row(t).data(), m.poses.row(t).data());
+  if (w.before_context.size() > 0) mirror(w.before_context.data(), m.before_context.data());
+  if (w.after_target.size() > 0) mirror(w.after_target.data(), m.after_target.data());
+  SetWindowVelocities(&m);
+  return m;
+}
+
+}  // namespace
+
 void Inbetweener::Predict(const std::vector<GapWindow>& windows,
                           std::vector<PoseMatrix>* generated) {
+  if (!mirror_) {
+    PredictOnce(windows, generated);
+    return;
+  }
+  // The mirrored windows go through the same forward passes as the others (one per length).
+  // A window with a given root path is filled once: only its trajectory rows are known.
+  std::vector<GapWindow> both(windows);
+  std::vector<size_t> mirrored_at(windows.size(), 0);  // 0: not mirrored (0 is windows[0])
+  for (size_t i = 0; i < windows.size(); ++i) {
+    if (windows[i].root_given) continue;
+    mirrored_at[i] = both.size();
+    both.push_back(MirroredWindow(windows[i], *mirror_, rig_));
+  }
+  std::vector<PoseMatrix> fills;
+  PredictOnce(both, &fills);
+  generated->resize(windows.size());
+  std::vector<double> back;
+  for (size_t i = 0; i < windows.size(); ++i) {
+    PoseMatrix rows = std::move(fills[i]);
+    if (mirrored_at[i] != 0) {
+      const PoseMatrix& mirrored = fills[mirrored_at[i]];
+      back.resize(rows.cols());
+      for (int t = 0; t < rows.rows(); ++t) {
+        MirrorPose(*mirror_, rig_, mirrored.row(t).data(), back.data());
+        for (int c = 0; c < rows.cols(); ++c) rows(t, c) = 0.5 * (rows(t, c) + back[c]);
+      }
+      ApplyKnownRows(windows[i], &rows);  // the keys exactly as given, not their average
+    }
+    (*generated)[i] = std::move(rows);
+  }
+}
+
+void Inbetweener::PredictOnce(const std::vector<GapWindow>& windows,
+                              std::vector<PoseMatrix>* generated) {
   generated->resize(windows.size());
   const ModelConfig& config = model_->config();
   // Windows of one length share forward passes.

@@ -9,9 +9,11 @@
 // of the same length go through one forward pass (in batches of at most `max_batch`).
 
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "dataio/mirror.h"
 #include "lib/model/model_file.h"
 #include "lib/model/silk_model.h"
 #include "lib/windows/gaps.h"
@@ -52,6 +54,12 @@ class Inbetweener {
   void set_end_correction(bool on) { end_correction_ = on; }
   bool end_correction() const { return end_correction_; }
 
+  // The mirror average (docs/fill.md, "Mirror average"): with a pairing (MirrorMapOf the
+  // input's skeleton and rig()), each gap is also filled mirrored left/right, and the two fills,
+  // the second mirrored back, are averaged; nullopt: one fill (the default).
+  void set_mirror_average(std::optional<MirrorMap> map) { mirror_ = std::move(map); }
+  bool mirror_average() const { return mirror_.has_value(); }
+
   // generated->at(i) = the missing rows of windows[i], world frame (the PoseFiller contract).
   void Predict(const std::vector<GapWindow>& windows, std::vector<PoseMatrix>* generated);
   PoseFiller Filler();
@@ -65,6 +73,10 @@ class Inbetweener {
   std::vector<int> parents_;  // of the model's skeleton, for --pose-space local
   int max_batch_;
   bool end_correction_ = true;
+  std::optional<MirrorMap> mirror_;
+
+  // One fill of every window (Predict without the mirror average).
+  void PredictOnce(const std::vector<GapWindow>& windows, std::vector<PoseMatrix>* generated);
   std::unique_ptr<cl::Runtime> rt_;
   std::unique_ptr<SilkModel> model_;
   std::unique_ptr<Arena> arena_;

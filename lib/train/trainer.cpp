@@ -1003,13 +1003,6 @@ TrainResult TrainRank(const TrainOptions& o, const ProcessGroup& group, bool* se
 std::string LogPathOf(const std::string& model_path) { return model_path + ".log.csv"; }
 std::string CachePathOf(const std::string& model_path) { return model_path + ".cache"; }
 
-MirrorMode ParseMirrorMode(const std::string& text) {
-  if (text == "auto") return MirrorMode::kAuto;
-  if (text == "on") return MirrorMode::kOn;
-  if (text == "off") return MirrorMode::kOff;
-  throw Error("--mirror '" + text + "': expected auto, on or off");
-}
-
 TrainResult Train(const TrainOptions& o) {
   const ProcessGroup& group = ProcessGroup::World();
   bool set_up = false;

@@ -19,14 +19,12 @@
 #include <string>
 #include <vector>
 
+#include "dataio/mirror.h"
 #include "lib/model/silk_model.h"
 #include "lib/train/checkpoint.h"
 #include "lib/train/corpus.h"
 
 namespace silk {
-
-enum class MirrorMode { kAuto, kOn, kOff };
-MirrorMode ParseMirrorMode(const std::string& text);  // auto | on | off; throws silk::Error
 
 struct TrainOptions {
   std::vector<std::string> data;                             // folders (or files) of BVH

@@ -34,6 +34,30 @@ std::string FrameRange(int first, int last) {
                        : "frames " + std::to_string(first) + ".." + std::to_string(last);
 }
 
+}  // namespace
+
+void SetWindowVelocities(GapWindow* window) {
+  const int rows = static_cast<int>(window->poses.rows()), joints = window->joints;
+  const double fps = window->fps;
+  PoseMatrix& v = window->velocities;
+  v = PoseMatrix::Zero(rows, window->poses.cols());
+  // Context velocities: (t-1, t), or (t, t+1) for the first row when t-1 is not available.
+  if (window->before_context.size() > 0)
+    VelocityOf(window->before_context.data(), window->poses.row(0).data(), joints, fps,
+               v.row(0).data());
+  else
+    VelocityOf(window->poses.row(0).data(), window->poses.row(1).data(), joints, fps,
+               v.row(0).data());
+  for (int r = 1; r < kContextFrames; ++r)
+    VelocityOf(window->poses.row(r - 1).data(), window->poses.row(r).data(), joints, fps,
+               v.row(r).data());
+  if (window->after_target.size() > 0)
+    VelocityOf(window->poses.row(rows - 1).data(), window->after_target.data(), joints, fps,
+               v.row(rows - 1).data());
+}
+
+namespace {
+
 // The window of one gap, given a way to get the pose of any original (non-generated) frame.
 template <typename PoseOfFrame>
 GapWindow MakeWindow(const Gap& gap, int frame_count, int joints, double fps,
@@ -47,28 +71,12 @@ GapWindow MakeWindow(const Gap& gap, int frame_count, int joints, double fps,
   const int rows = gap.b - gap.a + kContextFrames;
   const int first = gap.a - (kContextFrames - 1);
   window.poses = PoseMatrix::Zero(rows, pose_size);
-  window.velocities = PoseMatrix::Zero(rows, pose_size);
   for (int r = 0; r < kContextFrames; ++r) window.poses.row(r) = pose_of_frame(first + r);
   window.poses.row(rows - 1) = pose_of_frame(gap.b);
-  // Context velocities: (t-1, t), or (t, t+1) for the first row when t-1 is not available.
   const int before = first - 1;
-  if (before >= 0 && !IsGenerated(all_gaps, before)) {
-    window.before_context = pose_of_frame(before);
-    VelocityOf(window.before_context.data(), window.poses.row(0).data(), joints, fps,
-               window.velocities.row(0).data());
-  } else {
-    VelocityOf(window.poses.row(0).data(), window.poses.row(1).data(), joints, fps,
-               window.velocities.row(0).data());
-  }
-  for (int r = 1; r < kContextFrames; ++r) {
-    VelocityOf(window.poses.row(r - 1).data(), window.poses.row(r).data(), joints, fps,
-               window.velocities.row(r).data());
-  }
-  if (gap.b + 1 < frame_count) {
-    window.after_target = pose_of_frame(gap.b + 1);
-    VelocityOf(window.poses.row(rows - 1).data(), window.after_target.data(), joints, fps,
-               window.velocities.row(rows - 1).data());
-  }
+  if (before >= 0 && !IsGenerated(all_gaps, before)) window.before_context = pose_of_frame(before);
+  if (gap.b + 1 < frame_count) window.after_target = pose_of_frame(gap.b + 1);
+  SetWindowVelocities(&window);
   for (int key : control.keys) {
     if (key <= gap.a || key >= gap.b) continue;
     window.keys.push_back(key);

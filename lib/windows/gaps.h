@@ -126,6 +126,10 @@ std::vector<GapWindow> GapWindowsOf(const Motion& motion, const FeatureRig& rig,
 // clip's world frame in place.
 PoseMatrix CanonicalWindowPoses(const GapWindow& window);
 void WorldOfCanonical(const GapWindow& window, PoseMatrix* poses);
+// The velocity rows of a window from its pose rows, before_context and after_target, as the
+// windows of a clip get them: the context rows' (t-1, t), the first one's (t, t+1) when there is
+// no frame before it, the target's (b, b+1) when there is a frame after it; the rest zero.
+void SetWindowVelocities(GapWindow* window);
 
 // Pose-space interpolation between two poses (docs/fill.md): `missing` rows with weights
 // w = k / (missing + 1), k = 1..missing: trajectory (x, z) and root-space joint positions
