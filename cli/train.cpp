@@ -89,7 +89,7 @@ int RunTrain(const Args& args) {
       "gap-draw", po::value(&gap_draw),
       "uniform | inverse: how each step draws its gap length in 5..max-missing; inverse: "
       "with probability proportional to 1/length, so short gaps come more often (default: "
-      "uniform, the design's; a resumed run: as its checkpoint)")(
+      "inverse; uniform is the design's; a resumed run: as its checkpoint)")(
       "init-from", po::value(&o.init_from),
       "start from this model file's weights, statistics, sizes and step (fine-tune; new input "
       "columns start at zero)");

@@ -415,18 +415,24 @@ TEST(CliTrain, MirrorDoublesTheTrainingWindowsAndRefusesAnAsymmetricRig) {
   EXPECT_FALSE(fs::exists(bandai));
 }
 
-// --gap-draw inverse: other gap lengths, so other weights from the same start and windows; the
-// choice is in the model's options and the resume file, and a resumed run keeps it unless told.
-TEST(CliTrain, GapDrawInverseIsRecordedKeptOnResumeAndChangesTheTraining) {
-  const std::string uniform = FreshModel("gap-uniform"), inverse = FreshModel("gap-inverse");
+// --gap-draw: inverse, the default of a new run, draws other gap lengths than uniform, so other
+// weights from the same start and windows; the choice is in the model's options and the resume
+// file, and a resumed run keeps its checkpoint's unless told.
+TEST(CliTrain, GapDrawInverseIsTheDefaultIsRecordedKeptOnResumeAndChangesTheTraining) {
+  const std::string uniform = FreshModel("gap-uniform"), inverse = FreshModel("gap-inverse"),
+                    automatic = FreshModel("gap-default");
   const std::string args = kData + " --log-every 1 --validate-every 1000 --mirror off ";
-  Result r = Silk(args + "--steps 3 -o " + uniform, "gap-uniform");
+  Result r = Silk(args + "--steps 3 --gap-draw uniform -o " + uniform, "gap-uniform");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   r = Silk(args + "--steps 3 --gap-draw inverse -o " + inverse, "gap-inverse");
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  const ModelFile a = LoadModelFile(uniform), b = LoadModelFile(inverse);
-  EXPECT_FALSE(a.meta.training_options.contains("gap_draw"));
+  r = Silk(args + "--steps 3 -o " + automatic, "gap-default");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const ModelFile a = LoadModelFile(uniform), b = LoadModelFile(inverse),
+                  c = LoadModelFile(automatic);
+  EXPECT_EQ(a.meta.training_options.at("gap_draw"), "uniform");
   EXPECT_EQ(b.meta.training_options.at("gap_draw"), "inverse");
+  EXPECT_EQ(c.meta.training_options.at("gap_draw"), "inverse");
   EXPECT_EQ(a.meta.training_options.at("train_windows"),
             b.meta.training_options.at("train_windows"));
   EXPECT_EQ(LoadResumeFile(uniform + ".resume").state.at("gap_draw"), "uniform");
@@ -435,7 +441,13 @@ TEST(CliTrain, GapDrawInverseIsRecordedKeptOnResumeAndChangesTheTraining) {
   const std::string name = "layers.0.f1.weight";
   ASSERT_TRUE(a.tensors.count(name)) << name;
   EXPECT_NE(a.tensors.at(name).data, b.tensors.at(name).data);
+  EXPECT_EQ(c.tensors.at(name).data, b.tensors.at(name).data);  // the default is inverse
 
+  // Resumed without the option: as the checkpoint drew, whichever it was.
+  r = Silk(args + "--steps 4 --resume -o " + uniform, "gap-uniform-resume");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(r.err.find("gap lengths"), std::string::npos) << r.err;
+  EXPECT_EQ(LoadResumeFile(uniform + ".resume").state.at("gap_draw"), "uniform");
   r = Silk(args + "--steps 4 --resume -o " + inverse, "gap-inverse-resume");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_EQ(r.err.find("gap lengths"), std::string::npos) << r.err;
@@ -447,7 +459,7 @@ TEST(CliTrain, GapDrawInverseIsRecordedKeptOnResumeAndChangesTheTraining) {
             std::string::npos)
       << r.err;
   EXPECT_EQ(LoadResumeFile(inverse + ".resume").state.at("gap_draw"), "uniform");
-  EXPECT_FALSE(LoadModelFile(inverse).meta.training_options.contains("gap_draw"));
+  EXPECT_EQ(LoadModelFile(inverse).meta.training_options.at("gap_draw"), "uniform");
 
   const std::string bad = FreshModel("gap-bad");
   r = Silk(args + "--steps 1 --gap-draw short -o " + bad, "gap-bad");

@@ -368,8 +368,9 @@ void TrainingRun::LoadData() {
                        {"train_windows", train_windows_.size()},
                        {"validation_windows", validation_windows_.size()}};
   if (mirror_) training_options_["mirror"] = true;
-  // --gap-draw as given; without it a resumed run draws as its checkpoint did (one from before
-  // the option drew uniformly).
+  // --gap-draw as given; without it a new run draws inverse (measured to help, docs/training.md
+  // "Session 12") and a resumed one as its checkpoint did (one from before the option drew
+  // uniformly).
   if (o_.resume) {
     const GapDraw resumed =
         ParseGapDraw(checkpoint_->resume.state.value("gap_draw", std::string("uniform")));
@@ -378,9 +379,9 @@ void TrainingRun::LoadData() {
       Say(std::string("the checkpoint drew its gap lengths ") + GapDrawName(resumed) +
           "; going on with --gap-draw " + GapDrawName(gap_draw_));
   } else {
-    gap_draw_ = o_.gap_draw.value_or(GapDraw::kUniform);
+    gap_draw_ = o_.gap_draw.value_or(GapDraw::kInverse);
   }
-  if (gap_draw_ != GapDraw::kUniform) training_options_["gap_draw"] = GapDrawName(gap_draw_);
+  training_options_["gap_draw"] = GapDrawName(gap_draw_);
   if (control_) {
     training_options_["extra_keys"] = o_.extra_keys;
     training_options_["known_root"] = o_.known_root;

@@ -63,7 +63,8 @@ struct TrainOptions {
   // with a line on stderr; a resumed run keeps its checkpoint's setting.
   MirrorMode mirror = MirrorMode::kAuto;
   // --gap-draw: how each step draws its gap length (lib/train/corpus.h). nullopt: a new run
-  // draws uniformly (the design's), a resumed one as its checkpoint did.
+  // draws inverse (since session 12, where it measurably helped at short gaps; uniform is the
+  // design's), a resumed one as its checkpoint did.
   std::optional<GapDraw> gap_draw;
   // --init-from MODEL: start from that model file's weights, normalisation, sizes and step
   // (the learning-rate schedule goes on from it; fresh AdamW moments). Input columns the file
