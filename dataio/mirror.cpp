@@ -150,12 +150,14 @@ MirrorMode ParseMirrorMode(const std::string& text, const std::string& option) {
 }
 
 std::optional<MirrorMap> MirrorMapFor(MirrorMode mode, const Skeleton& skeleton,
-                                      const FeatureRig& rig, const std::string& option) {
+                                      const FeatureRig& rig, const std::string& option,
+                                      std::string* why_not) {
   if (mode == MirrorMode::kOff) return std::nullopt;
   try {
     return MirrorMapOf(skeleton, rig);
   } catch (const Error& e) {
     if (mode == MirrorMode::kOn) throw Error(option + ": " + e.what());
+    if (why_not) *why_not = e.what();
     return std::nullopt;
   }
 }

@@ -48,8 +48,10 @@ void MirrorPose(const MirrorMap& map, const FeatureRig& rig, const double* pose,
 enum class MirrorMode { kAuto, kOn, kOff };
 MirrorMode ParseMirrorMode(const std::string& text, const std::string& option = "--mirror");
 // The pairing a mode asks for: off none; on MirrorMapOf (its error, prefixed with `option`,
-// for an asymmetric rig); auto MirrorMapOf where the rig is symmetric, else none.
+// for an asymmetric rig); auto MirrorMapOf where the rig is symmetric, else none, with
+// MirrorMapOf's reason in `why_not` when given.
 std::optional<MirrorMap> MirrorMapFor(MirrorMode mode, const Skeleton& skeleton,
-                                      const FeatureRig& rig, const std::string& option);
+                                      const FeatureRig& rig, const std::string& option,
+                                      std::string* why_not = nullptr);
 
 }  // namespace silk

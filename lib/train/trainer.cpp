@@ -405,13 +405,12 @@ std::optional<MirrorMap> TrainingRun::MirrorMapOfThisRun() const {
   if (o_.mirror == MirrorMode::kOff ||
       (automatic && o_.resume && !checkpoint_->resume.state.value("mirror", false)))
     return std::nullopt;
-  try {
-    return MirrorMapOf(corpus_.skeleton, corpus_.rig);
-  } catch (const Error& e) {
-    if (!automatic || o_.resume) throw Error(std::string("--mirror: ") + e.what());
-    Say(std::string("training without mirrored takes (--mirror auto): ") + e.what());
-    return std::nullopt;
-  }
+  // A resumed run that mirrored mirrors again: an asymmetric rig is then an error, as with on.
+  std::string why_not;
+  std::optional<MirrorMap> map = MirrorMapFor(o_.resume ? MirrorMode::kOn : o_.mirror,
+                                              corpus_.skeleton, corpus_.rig, "--mirror", &why_not);
+  if (!map) Say("training without mirrored takes (--mirror auto): " + why_not);
+  return map;
 }
 
 // A mirrored copy of every training take, after them in the corpus and in split_.train (so the
