@@ -54,6 +54,9 @@ int RunTrain(const Args& args) {
       "warmup", po::value(&o.warmup)->default_value(o.warmup), "Noam warm-up steps")(
       "lr-factor", po::value(&o.lr_factor)->default_value(o.lr_factor),
       "Noam factor: lr = factor * d_model^-0.5 * min(s^-0.5, s * warmup^-1.5)")(
+      "lr-cooldown", po::value(&o.lr_cooldown)->default_value(o.lr_cooldown),
+      "the last N steps of --steps scale that rate linearly down towards zero (the last step "
+      "has 1/N of it; 0 = none, the design's schedule; a resumed run: as given now)")(
       "seed", po::value(&o.seed)->default_value(o.seed), "initialisation and data-order seed")(
       "device", po::value(&o.device),
       "OpenCL device (substring of platform/device name); under mpirun one "

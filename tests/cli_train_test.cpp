@@ -470,6 +470,42 @@ TEST(CliTrain, GapDrawInverseIsTheDefaultIsRecordedKeptOnResumeAndChangesTheTrai
   EXPECT_FALSE(fs::exists(bad));
 }
 
+TEST(CliTrain, LrCooldownScalesTheLastStepsRateDownLinearlyAndIsRecorded) {
+  const std::string plain = FreshModel("cooldown-none"), cooled = FreshModel("cooldown-4");
+  const std::string args = kData + " --log-every 1 --validate-every 1000 --mirror off --steps 8 ";
+  Result r = Silk(args + "-o " + plain, "cooldown-none");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = Silk(args + "--lr-cooldown 4 -o " + cooled, "cooldown-4");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const CsvTable a = Log(plain), b = Log(cooled);
+  ASSERT_EQ(LoggedSteps(b), LoggedSteps(a));
+  ASSERT_EQ(b.rows.size(), 8u);
+  const int lr = a.ColumnIndex("lr"), loss = a.ColumnIndex("loss");
+  for (size_t i = 0; i < 8; ++i) {
+    // Steps 1-4 as without it; steps 5..8 at 4/4, 3/4, 2/4, 1/4 of the Noam rate (the log keeps
+    // 7 significant digits).
+    const double factor = i < 4 ? 1.0 : (8.0 - static_cast<double>(i)) / 4.0;
+    EXPECT_NEAR(b.rows[i][lr], factor * a.rows[i][lr], 1e-6 * a.rows[i][lr]) << "step " << i + 1;
+  }
+  // A step's loss comes before its update: updates 1-5 are the same (full rate), so the losses
+  // of steps 1-6 are; update 6 is at 3/4 of the rate, so step 7's loss differs.
+  for (size_t i = 0; i < 6; ++i) EXPECT_EQ(b.rows[i][loss], a.rows[i][loss]) << "step " << i + 1;
+  EXPECT_NE(b.rows[6][loss], a.rows[6][loss]);
+  const ModelFile with = LoadModelFile(cooled), without = LoadModelFile(plain);
+  EXPECT_EQ(with.meta.training_options.at("lr_cooldown"), 4);
+  EXPECT_FALSE(without.meta.training_options.contains("lr_cooldown"));
+  const std::string name = "layers.0.f1.weight";
+  ASSERT_TRUE(with.tensors.count(name)) << name;
+  EXPECT_NE(with.tensors.at(name).data, without.tensors.at(name).data);
+
+  const std::string bad = FreshModel("cooldown-bad");
+  r = Silk(args + "--lr-cooldown 9 -o " + bad, "cooldown-bad");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_EQ(LineCount(r.err), 1) << r.err;
+  EXPECT_NE(r.err.find("--lr-cooldown must be 0..--steps (8), not 9"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(bad));
+}
+
 // Non-zero exit, exactly one line on stderr mentioning `names`, no model or resume file.
 void ExpectCleanFailure(const std::string& data, const std::vector<std::string>& names,
                         const std::string& name) {

@@ -44,5 +44,15 @@ TEST(NoamSchedule, HandComputedVaswaniForm) {
   EXPECT_THROW(NoamLearningRate(0.5, 256, 10, 0), Error);
 }
 
+TEST(CooldownSchedule, FallsLinearlyOverTheLastStepsOfTheRun) {
+  // A run of 10 steps with the last 4 cooling down: 1 up to step 6, then 4/4 3/4 2/4 1/4.
+  const double expected[] = {1, 1, 1, 1, 1, 1, 1.0, 0.75, 0.5, 0.25};
+  for (int64_t s = 1; s <= 10; ++s) EXPECT_EQ(CooldownFactor(s, 10, 4), expected[s - 1]) << s;
+  EXPECT_EQ(CooldownFactor(11, 10, 4), 0.0);  // past the run's end: no update
+  for (int64_t s = 1; s <= 10; ++s) EXPECT_EQ(CooldownFactor(s, 10, 0), 1.0) << s;  // none
+  for (int64_t s = 1; s <= 10; ++s) EXPECT_EQ(CooldownFactor(s, 10, 10), (11.0 - s) / 10) << s;
+  EXPECT_THROW(CooldownFactor(1, 10, -1), Error);
+}
+
 }  // namespace
 }  // namespace silk

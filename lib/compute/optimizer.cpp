@@ -41,6 +41,13 @@ double NoamLearningRate(double factor, int d_model, int64_t step, int64_t warmup
          std::min(1.0 / std::sqrt(s), s * std::pow(static_cast<double>(warmup), -1.5));
 }
 
+double CooldownFactor(int64_t step, int64_t steps, int64_t cooldown) {
+  if (cooldown < 0) throw Error("cooldown: the number of steps must not be negative");
+  const int64_t left = steps - step + 1;  // this update and the ones after it
+  if (cooldown == 0 || left >= cooldown) return 1.0;
+  return left <= 0 ? 0.0 : static_cast<double>(left) / static_cast<double>(cooldown);
+}
+
 AdamW::AdamW(const cl::Runtime& rt, std::vector<Parameter> parameters, AdamWOptions options)
     : rt_(&rt),
       options_(options),

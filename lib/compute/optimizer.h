@@ -17,6 +17,12 @@ namespace silk {
 // (TST's form base * min(...) is factor = base * sqrt(d_model).)
 double NoamLearningRate(double factor, int d_model, int64_t step, int64_t warmup);
 
+// --lr-cooldown: the factor on the rate of update `step` of a run of `steps` whose last
+// `cooldown` updates fall linearly towards zero: 1 before them, then (steps - step + 1) /
+// cooldown, so the first of them has the full rate and the last 1/cooldown of it (a
+// warm-up-stable-decay schedule's decay). cooldown 0: 1 everywhere (the design's schedule).
+double CooldownFactor(int64_t step, int64_t steps, int64_t cooldown);
+
 struct AdamWOptions {
   float beta1 = 0.9f;
   float beta2 = 0.999f;

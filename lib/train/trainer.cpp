@@ -279,6 +279,9 @@ void TrainingRun::CheckOptions() const {
     if (value < 1)
       throw Error(std::string(name) + " must be at least 1, not " + std::to_string(value));
   if (o_.validation_windows < 0) throw Error("--validation-windows must not be negative");
+  if (o_.lr_cooldown < 0 || o_.lr_cooldown > o_.steps)
+    throw Error("--lr-cooldown must be 0..--steps (" + std::to_string(o_.steps) + "), not " +
+                std::to_string(o_.lr_cooldown));
   for (auto [name, value] : {std::pair<const char*, double>{"--extra-keys", o_.extra_keys},
                              {"--known-root", o_.known_root}})
     if (!(value >= 0.0 && value <= 1.0))
@@ -368,6 +371,7 @@ void TrainingRun::LoadData() {
                        {"train_windows", train_windows_.size()},
                        {"validation_windows", validation_windows_.size()}};
   if (mirror_) training_options_["mirror"] = true;
+  if (o_.lr_cooldown > 0) training_options_["lr_cooldown"] = o_.lr_cooldown;
   // --gap-draw as given; without it a new run draws inverse (measured to help, docs/training.md
   // "Session 12") and a resumed one as its checkpoint did (one from before the option drew
   // uniformly).
@@ -742,7 +746,8 @@ bool TrainingRun::TrainStep() {
     stop = g_stop_requested;
   }
   Accumulate(*rt_, loss_sum_, loss_);
-  lr_ = NoamLearningRate(o_.lr_factor, config_.d_model, step_, o_.warmup);
+  lr_ = NoamLearningRate(o_.lr_factor, config_.d_model, step_, o_.warmup) *
+        CooldownFactor(step_, o_.steps, o_.lr_cooldown);
   optimiser_->Step(static_cast<float>(lr_));
   ++interval_steps_;
   return stop;

@@ -40,6 +40,9 @@ struct TrainOptions {
   int64_t steps = 1000;  // total steps of the run (a resumed run continues up to it)
   int64_t warmup = 1000;
   double lr_factor = 0.5;
+  // --lr-cooldown: the last this many steps of `steps` scale the Noam rate linearly down towards
+  // zero (CooldownFactor, lib/compute/optimizer.h); 0, the default, is the design's schedule.
+  int64_t lr_cooldown = 0;
   uint64_t seed = 1;
   std::string out = "model.safetensors";
   std::string device;  // SelectDeviceForRank: several ranks may list one device each, a,b,...
