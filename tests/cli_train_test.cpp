@@ -461,6 +461,23 @@ TEST(CliTrain, GapDrawInverseIsTheDefaultIsRecordedKeptOnResumeAndChangesTheTrai
   EXPECT_EQ(LoadResumeFile(inverse + ".resume").state.at("gap_draw"), "uniform");
   EXPECT_EQ(LoadModelFile(inverse).meta.training_options.at("gap_draw"), "uniform");
 
+  // A damaged draw in the resume file: one line naming the file, and the checkpoint kept.
+  for (const nlohmann::json& damaged : {nlohmann::json("short"), nlohmann::json(2)}) {
+    ResumeFile state = LoadResumeFile(uniform + ".resume");
+    state.state["gap_draw"] = damaged;
+    SaveResumeFile(uniform + ".resume", state);
+    const std::string bytes = ReadWholeFile(uniform + ".resume");
+    r = Silk(args + "--steps 6 --resume -o " + uniform, "gap-damaged");
+    EXPECT_NE(r.exit_code, 0);
+    EXPECT_EQ(LineCount(r.err), 1) << r.err;
+    EXPECT_NE(r.err.find(uniform + ".resume: gap_draw " + damaged.dump() +
+                         " is neither \"uniform\" nor \"inverse\" (a damaged resume file)"),
+              std::string::npos)
+        << r.err;
+    EXPECT_EQ(ReadWholeFile(uniform + ".resume"), bytes);
+    EXPECT_EQ(LoadModelFile(uniform).meta.training_step, 4);
+  }
+
   const std::string bad = FreshModel("gap-bad");
   r = Silk(args + "--steps 1 --gap-draw short -o " + bad, "gap-bad");
   EXPECT_NE(r.exit_code, 0);

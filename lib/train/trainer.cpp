@@ -28,6 +28,19 @@ namespace silk {
 
 namespace {
 
+// The resume state's gap draw (a checkpoint from before --gap-draw drew uniformly); a damaged
+// value is an error naming the file, not the option.
+GapDraw ResumedGapDraw(const nlohmann::json& state, const std::string& resume_path) {
+  if (!state.contains("gap_draw")) return GapDraw::kUniform;
+  const nlohmann::json& value = state.at("gap_draw");
+  if (value.is_string()) {
+    if (value == "uniform") return GapDraw::kUniform;
+    if (value == "inverse") return GapDraw::kInverse;
+  }
+  throw Error(resume_path + ": gap_draw " + value.dump() +
+              " is neither \"uniform\" nor \"inverse\" (a damaged resume file)");
+}
+
 std::atomic<bool> g_stop_requested{false};
 extern "C" void RequestStop(int) { g_stop_requested = true; }
 
@@ -376,8 +389,7 @@ void TrainingRun::LoadData() {
   // "Session 12") and a resumed one as its checkpoint did (one from before the option drew
   // uniformly).
   if (o_.resume) {
-    const GapDraw resumed =
-        ParseGapDraw(checkpoint_->resume.state.value("gap_draw", std::string("uniform")));
+    const GapDraw resumed = ResumedGapDraw(checkpoint_->resume.state, resume_path_);
     gap_draw_ = o_.gap_draw.value_or(resumed);
     if (gap_draw_ != resumed)
       Say(std::string("the checkpoint drew its gap lengths ") + GapDrawName(resumed) +
