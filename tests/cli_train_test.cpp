@@ -461,23 +461,6 @@ TEST(CliTrain, GapDrawInverseIsTheDefaultIsRecordedKeptOnResumeAndChangesTheTrai
   EXPECT_EQ(LoadResumeFile(inverse + ".resume").state.at("gap_draw"), "uniform");
   EXPECT_EQ(LoadModelFile(inverse).meta.training_options.at("gap_draw"), "uniform");
 
-  // A damaged draw in the resume file: one line naming the file, and the checkpoint kept.
-  for (const nlohmann::json& damaged : {nlohmann::json("short"), nlohmann::json(2)}) {
-    ResumeFile state = LoadResumeFile(uniform + ".resume");
-    state.state["gap_draw"] = damaged;
-    SaveResumeFile(uniform + ".resume", state);
-    const std::string bytes = ReadWholeFile(uniform + ".resume");
-    r = Silk(args + "--steps 6 --resume -o " + uniform, "gap-damaged");
-    EXPECT_NE(r.exit_code, 0);
-    EXPECT_EQ(LineCount(r.err), 1) << r.err;
-    EXPECT_NE(r.err.find(uniform + ".resume: gap_draw " + damaged.dump() +
-                         " is neither \"uniform\" nor \"inverse\" (a damaged resume file)"),
-              std::string::npos)
-        << r.err;
-    EXPECT_EQ(ReadWholeFile(uniform + ".resume"), bytes);
-    EXPECT_EQ(LoadModelFile(uniform).meta.training_step, 4);
-  }
-
   const std::string bad = FreshModel("gap-bad");
   r = Silk(args + "--steps 1 --gap-draw short -o " + bad, "gap-bad");
   EXPECT_NE(r.exit_code, 0);
@@ -521,6 +504,42 @@ TEST(CliTrain, LrCooldownScalesTheLastStepsRateDownLinearlyAndIsRecorded) {
   EXPECT_EQ(LineCount(r.err), 1) << r.err;
   EXPECT_NE(r.err.find("--lr-cooldown must be 0..--steps (8), not 9"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(bad));
+}
+
+TEST(CliTrain, DamagedResumeStateFailsWithOneLineNamingTheFileAndTheKey) {
+  const std::string model = FreshModel("damaged-state");
+  const std::string args = kData + " --log-every 1 --validate-every 1000 --mirror off ";
+  Result r = Silk(args + "--steps 2 -o " + model, "damaged-state");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const ResumeFile good = LoadResumeFile(model + ".resume");
+  const std::string reason = " (a damaged resume file)";
+  const std::vector<std::pair<std::function<void(nlohmann::json&)>, std::string>> cases = {
+      {[](nlohmann::json& s) { s["gap_draw"] = "short"; },
+       "gap_draw \"short\" is not \"uniform\" or \"inverse\""},
+      {[](nlohmann::json& s) { s["gap_draw"] = 2; },
+       "gap_draw 2 is not \"uniform\" or \"inverse\""},
+      {[](nlohmann::json& s) { s["sampler_epoch"] = "x"; },
+       "sampler_epoch \"x\" is not a non-negative integer"},
+      {[](nlohmann::json& s) { s["mirror"] = "yes"; }, "mirror \"yes\" is not true or false"},
+      {[](nlohmann::json& s) { s.erase("config"); }, "config is missing"},
+      {[](nlohmann::json& s) { s["rng"] = "garbage"; }, "rng is not a generator state"}};
+  for (const auto& [damage, message] : cases) {
+    ResumeFile damaged = good;
+    damage(damaged.state);
+    SaveResumeFile(model + ".resume", damaged);
+    const std::string bytes = ReadWholeFile(model + ".resume");
+    r = Silk(args + "--steps 4 --resume -o " + model, "damaged-state-resume");
+    EXPECT_NE(r.exit_code, 0) << message;
+    EXPECT_EQ(LineCount(r.err), 1) << r.err;
+    EXPECT_NE(r.err.find(model + ".resume: " + message + reason), std::string::npos) << r.err;
+    EXPECT_EQ(ReadWholeFile(model + ".resume"), bytes) << message;  // left as it was
+    EXPECT_EQ(LoadModelFile(model).meta.training_step, 2) << message;
+  }
+  // The good state resumes.
+  SaveResumeFile(model + ".resume", good);
+  r = Silk(args + "--steps 3 --resume -o " + model, "damaged-state-good");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(LoadModelFile(model).meta.training_step, 3);
 }
 
 // Non-zero exit, exactly one line on stderr mentioning `names`, no model or resume file.

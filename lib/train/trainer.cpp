@@ -28,17 +28,48 @@ namespace silk {
 
 namespace {
 
-// The resume state's gap draw (a checkpoint from before --gap-draw drew uniformly); a damaged
-// value is an error naming the file, not the option.
-GapDraw ResumedGapDraw(const nlohmann::json& state, const std::string& resume_path) {
-  if (!state.contains("gap_draw")) return GapDraw::kUniform;
-  const nlohmann::json& value = state.at("gap_draw");
-  if (value.is_string()) {
-    if (value == "uniform") return GapDraw::kUniform;
-    if (value == "inverse") return GapDraw::kInverse;
+// A resume state the trainer can read, else one error naming the file and the key: each key
+// that WriteCheckpoint writes has its type (the optional ones come from older checkpoints, which
+// lack them), and gap_draw names a draw. Read once, before any of it is used.
+void CheckResumeState(const nlohmann::json& state, const std::string& resume_path) {
+  using Json = nlohmann::json;
+  const auto damaged = [&](const std::string& what) {
+    return Error(resume_path + ": " + what + " (a damaged resume file)");
+  };
+  if (!state.is_object()) throw damaged("the state is not a JSON object");
+  struct Key {
+    const char* name;
+    bool required;
+    bool (*ok)(const Json&);
+    const char* type;
+  };
+  const Key keys[] = {
+      {"config", true, [](const Json& v) { return v.is_object(); }, "an object"},
+      {"feature_layout", true, [](const Json& v) { return !v.is_null(); }, "a layout"},
+      {"rng", true, [](const Json& v) { return v.is_string(); }, "a string"},
+      {"sampler_epoch", true, [](const Json& v) { return v.is_number_unsigned(); },
+       "a non-negative integer"},
+      {"sampler_index", true, [](const Json& v) { return v.is_number_unsigned(); },
+       "a non-negative integer"},
+      {"max_missing", false, [](const Json& v) { return v.is_number_integer(); }, "an integer"},
+      {"mirror", false, [](const Json& v) { return v.is_boolean(); }, "true or false"},
+      {"gap_draw", false, [](const Json& v) { return v == "uniform" || v == "inverse"; },
+       "\"uniform\" or \"inverse\""},
+      {"seed", false, [](const Json& v) { return v.is_number_unsigned(); },
+       "a non-negative integer"},
+      {"adam_step", false, [](const Json& v) { return v.is_number_integer(); }, "an integer"},
+      {"validation_loss", false, [](const Json& v) { return v.is_number(); }, "a number"},
+      {"validation_position_error", false, [](const Json& v) { return v.is_number(); }, "a number"},
+      {"elapsed_seconds", false, [](const Json& v) { return v.is_number(); }, "a number"}};
+  for (const Key& key : keys) {
+    if (!state.contains(key.name)) {
+      if (key.required) throw damaged(std::string(key.name) + " is missing");
+      continue;
+    }
+    const Json& value = state.at(key.name);
+    if (!key.ok(value))
+      throw damaged(std::string(key.name) + " " + value.dump() + " is not " + key.type);
   }
-  throw Error(resume_path + ": gap_draw " + value.dump() +
-              " is neither \"uniform\" nor \"inverse\" (a damaged resume file)");
 }
 
 std::atomic<bool> g_stop_requested{false};
@@ -270,7 +301,10 @@ void TrainingRun::SetUp() {
   resume_path_ = ResumePathOf(o_.out);
   if (o_.resume && !fs::exists(resume_path_))
     throw Error("--resume: no checkpoint " + resume_path_ + " to resume from");
-  if (o_.resume) checkpoint_ = LoadCheckpoint(o_.out);
+  if (o_.resume) {
+    checkpoint_ = LoadCheckpoint(o_.out);
+    CheckResumeState(checkpoint_->resume.state, resume_path_);
+  }
   LoadData();
   CreateModel();
   if (o_.resume)
@@ -389,7 +423,8 @@ void TrainingRun::LoadData() {
   // "Session 12") and a resumed one as its checkpoint did (one from before the option drew
   // uniformly).
   if (o_.resume) {
-    const GapDraw resumed = ResumedGapDraw(checkpoint_->resume.state, resume_path_);
+    const GapDraw resumed =
+        ParseGapDraw(checkpoint_->resume.state.value("gap_draw", std::string("uniform")));
     gap_draw_ = o_.gap_draw.value_or(resumed);
     if (gap_draw_ != resumed)
       Say(std::string("the checkpoint drew its gap lengths ") + GapDrawName(resumed) +
@@ -490,7 +525,9 @@ void TrainingRun::Resume() {
         "; going on with " + std::to_string(o_.data_options.max_missing) + " (" +
         std::to_string(window_length_) + "-frame windows, a new epoch)");
   }
-  std::istringstream(s.at("rng").get<std::string>()) >> rng_;
+  std::istringstream rng_text(s.at("rng").get<std::string>());
+  if (!(rng_text >> rng_))
+    throw Error(resume_path_ + ": rng is not a generator state (a damaged resume file)");
   norm_ = NormalisationOf(checkpoint.model);
   // A resumed fine-tune goes on saying where it started (--init-from is not repeated).
   for (const char* key : {"init_from", "init_from_step"}) {
