@@ -202,13 +202,32 @@ TEST(CliFill, EndCorrectionChangesOnlyTheGapAndMeetsTheGivenFrames) {
       EXPECT_NE(filled[0].poses.row(f), filled[1].poses.row(f)) << f;
     }
   }
-  // The first and last generated frames join the given ones more closely (root-space joint
-  // positions, columns 4 .. 4 + 3J).
-  auto step = [&](const FeatureClip& clip, int a, int b) {
-    return (clip.poses.row(a).segment(4, 66) - clip.poses.row(b).segment(4, 66)).norm();
+  // What the correction adds is the model's error at frames 100 and 130 blended linearly over
+  // the gap (docs/fill.md), whatever the model. With one fill, in the root-space joint positions
+  // (columns 4 .. 4 + 3J, which the world placement does not move), on - off is affine in the
+  // frame (to the streams' float32) and not constant. (The mirror average maps each mirrored fill
+  // back through the pelvis's heading, which is not linear, so this holds for one fill only.
+  // That the correction brings a gap closer to the truth is the model's part, measured over 24
+  // gaps of a real take in data_end_correction_test; one gap's step at its ends went either
+  // way with the shipped models.)
+  FeatureClip single[2];
+  for (int i = 0; i < 2; ++i) {
+    const std::string out = kTmp + "ends_single_" + settings[i] + ".feat";
+    const Result r =
+        Bash("silk fill " + in + " --gap 100:130 --mirror-average off --end-correction " +
+             settings[i] + " -o " + out);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    single[i] = ReadFeatureStreamFile(out);
+  }
+  auto added = [&](int f) -> Eigen::RowVectorXd {
+    return single[0].poses.row(f).segment(4, 66) - single[1].poses.row(f).segment(4, 66);
   };
-  EXPECT_LT(step(filled[0], 100, 101) + step(filled[0], 129, 130),
-            step(filled[1], 100, 101) + step(filled[1], 129, 130));
+  const Eigen::RowVectorXd first = added(101), last = added(129);
+  EXPECT_GT((first - last).norm(), 0.1);  // a blend of two errors, not one offset
+  for (int f = 102; f < 129; ++f) {
+    const double w = (f - 101) / 28.0;
+    EXPECT_LT((added(f) - ((1 - w) * first + w * last)).cwiseAbs().maxCoeff(), 1e-4) << f;
+  }
   const Result bad = Bash("silk fill " + in + " --gap 100:130 --end-correction maybe -o " + kTmp +
                           "ends_bad.feat");
   EXPECT_EQ(bad.exit_code, 1);
