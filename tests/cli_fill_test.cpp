@@ -177,19 +177,34 @@ TEST(CliFill, FeatureStreamFramesOutsideTheGapAreBitExact) {
               1e-3);
 }
 
+// `silk fill IN --gap 100:130 OPTION -o OUT` with a bad option value: exit 1, the one line
+// `message`, no OUT.
+void ExpectBadValueRefused(const std::string& in, const std::string& option,
+                           const std::string& message, const std::string& out_name) {
+  const std::string out = kTmp + out_name;
+  const Result bad = Bash("silk fill " + in + " --gap 100:130 " + option + " -o " + out);
+  EXPECT_EQ(bad.exit_code, 1);
+  EXPECT_EQ(test::StderrLines(bad.err), 1) << bad.err;
+  EXPECT_NE(bad.err.find(message), std::string::npos) << bad.err;
+  EXPECT_FALSE(std::filesystem::exists(out));
+}
+
 TEST(CliFill, EndCorrectionChangesOnlyTheGapAndMeetsTheGivenFrames) {
   const std::string in = kTmp + "ends_in.feat";
   ASSERT_EQ(Bash("silk bvh2feat " + kExample + " -o " + in).exit_code, 0);
   const FeatureClip original = ReadFeatureStreamFile(in);
-  FeatureClip filled[2];
-  const char* settings[2] = {"on", "off"};
-  for (int i = 0; i < 2; ++i) {
-    const std::string out = kTmp + "ends_" + settings[i] + ".feat";
-    const Result r =
-        Bash("silk fill " + in + " --gap 100:130 --end-correction " + settings[i] + " -o " + out);
+  // [0], [1]: on and off with the default mirror average; [2], [3]: the same with one fill.
+  FeatureClip filled[4];
+  const char* settings[4] = {"--end-correction on", "--end-correction off",
+                             "--mirror-average off --end-correction on",
+                             "--mirror-average off --end-correction off"};
+  for (int i = 0; i < 4; ++i) {
+    const std::string out = kTmp + "ends_" + std::to_string(i) + ".feat";
+    const Result r = Bash("silk fill " + in + " --gap 100:130 " + settings[i] + " -o " + out);
     ASSERT_EQ(r.exit_code, 0) << r.err;
     filled[i] = ReadFeatureStreamFile(out);
   }
+  const FeatureClip* single = filled + 2;
   // The default is on.
   ASSERT_EQ(Bash("silk fill " + in + " --gap 100:130 -o " + kTmp + "ends_default.feat").exit_code,
             0);
@@ -210,15 +225,6 @@ TEST(CliFill, EndCorrectionChangesOnlyTheGapAndMeetsTheGivenFrames) {
   // That the correction brings a gap closer to the truth is the model's part, measured over 24
   // gaps of a real take in data_end_correction_test; one gap's step at its ends went either
   // way with the shipped models.)
-  FeatureClip single[2];
-  for (int i = 0; i < 2; ++i) {
-    const std::string out = kTmp + "ends_single_" + settings[i] + ".feat";
-    const Result r =
-        Bash("silk fill " + in + " --gap 100:130 --mirror-average off --end-correction " +
-             settings[i] + " -o " + out);
-    ASSERT_EQ(r.exit_code, 0) << r.err;
-    single[i] = ReadFeatureStreamFile(out);
-  }
   auto added = [&](int f) -> Eigen::RowVectorXd {
     return single[0].poses.row(f).segment(4, 66) - single[1].poses.row(f).segment(4, 66);
   };
@@ -228,13 +234,8 @@ TEST(CliFill, EndCorrectionChangesOnlyTheGapAndMeetsTheGivenFrames) {
     const double w = (f - 101) / 28.0;
     EXPECT_LT((added(f) - ((1 - w) * first + w * last)).cwiseAbs().maxCoeff(), 1e-4) << f;
   }
-  const Result bad = Bash("silk fill " + in + " --gap 100:130 --end-correction maybe -o " + kTmp +
-                          "ends_bad.feat");
-  EXPECT_EQ(bad.exit_code, 1);
-  EXPECT_EQ(test::StderrLines(bad.err), 1) << bad.err;
-  EXPECT_NE(bad.err.find("--end-correction 'maybe': expected on or off"), std::string::npos)
-      << bad.err;
-  EXPECT_FALSE(std::filesystem::exists(kTmp + "ends_bad.feat"));
+  ExpectBadValueRefused(in, "--end-correction maybe",
+                        "--end-correction 'maybe': expected on or off", "ends_bad.feat");
 }
 
 // --mirror-average (docs/fill.md, "Mirror average"): auto, the default, averages for LaFAN1's
@@ -261,13 +262,8 @@ TEST(CliFill, MirrorAverageIsTheDefaultChangesOnlyTheGapAndNeedsASymmetricRig) {
       EXPECT_GT((filled[0].row(f) - filled[2].row(f)).cwiseAbs().maxCoeff(), 1e-4) << f;
     }
   }
-  const Result bad = Bash("silk fill " + in + " --gap 100:130 --mirror-average maybe -o " + kTmp +
-                          "mirror_bad.feat");
-  EXPECT_EQ(bad.exit_code, 1);
-  EXPECT_EQ(test::StderrLines(bad.err), 1) << bad.err;
-  EXPECT_NE(bad.err.find("--mirror-average 'maybe': expected auto, on or off"), std::string::npos)
-      << bad.err;
-  EXPECT_FALSE(std::filesystem::exists(kTmp + "mirror_bad.feat"));
+  ExpectBadValueRefused(in, "--mirror-average maybe",
+                        "--mirror-average 'maybe': expected auto, on or off", "mirror_bad.feat");
 
   const std::string bandai = std::string(SILK_SHARED_DATA) + "/bandai-namco-1/";
   const std::string model = kTmp + "mirror_bandai.safetensors";
