@@ -53,7 +53,10 @@ void CheckResumeState(const nlohmann::json& state, const std::string& resume_pat
        "a non-negative integer"},
       {"max_missing", false, [](const Json& v) { return v.is_number_integer(); }, "an integer"},
       {"mirror", false, [](const Json& v) { return v.is_boolean(); }, "true or false"},
-      {"gap_draw", false, [](const Json& v) { return v == "uniform" || v == "inverse"; },
+      {"gap_draw", false,
+       [](const Json& v) {
+         return v == GapDrawName(GapDraw::kUniform) || v == GapDrawName(GapDraw::kInverse);
+       },
        "\"uniform\" or \"inverse\""},
       {"seed", false, [](const Json& v) { return v.is_number_unsigned(); },
        "a non-negative integer"},
