@@ -35,6 +35,8 @@ int Run(const Args& args) {
       "skeleton joints J (d_in = 18J + 8, d_out = 9J + 4)")(
       "repeats", po::value(&o.repeats)->default_value(o.repeats),
       "timed runs per measurement after one warm-up; the median is reported")(
+      "dropout", po::value(&o.dropout)->default_value(0.0),
+      "dropout probability of the training step (as silk train --dropout; 0 = none)")(
       "only", po::value(&only)->default_value(""),
       "comma-separated subset of gemm,forward,train,fill (default: all)")(
       "device", po::value(&o.device)->default_value(""),

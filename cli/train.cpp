@@ -30,6 +30,7 @@ int RunTrain(const Args& args) {
   TrainOptions o;
   std::string preset = "small", subjects, validation, pose_space = "root", velocity = "input",
               fill = "zeros", mirror = "auto", gap_draw;
+  double dropout = 0;
   int d_model = 0, layers = 0, heads = 0, d_ff = 0;
   po::options_description opts("options");
   opts.add_options()("data", po::value(&o.data)->required()->multitoken(),
@@ -93,6 +94,9 @@ int RunTrain(const Args& args) {
       "uniform | inverse: how each step draws its gap length in 5..max-missing; inverse: "
       "with probability proportional to 1/length, so short gaps come more often (default: "
       "inverse; uniform is the design's; a resumed run: as its checkpoint)")(
+      "dropout", po::value(&dropout),
+      "probability of dropping each element of every sublayer's output in training (default 0, "
+      "the design's; a resumed run: as its checkpoint)")(
       "init-from", po::value(&o.init_from),
       "start from this model file's weights, statistics, sizes and step (fine-tune; new input "
       "columns start at zero)");
@@ -113,6 +117,7 @@ int RunTrain(const Args& args) {
   o.data_options.fill = ParseMissingFill(fill);
   o.mirror = ParseMirrorMode(mirror);
   if (vm.count("gap-draw")) o.gap_draw = ParseGapDraw(gap_draw);
+  if (vm.count("dropout")) o.dropout = dropout;
   o.sizes = ModelConfig::Preset(preset, 1, 1);
   if (d_model || layers || heads || d_ff) o.sizes.preset = "custom";
   if (d_model) o.sizes.d_model = d_model;

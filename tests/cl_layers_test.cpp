@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "lib/compute/activation.h"
+#include "lib/compute/dropout.h"
 #include "lib/compute/elementwise.h"
 #include "lib/compute/layernorm.h"
 #include "lib/compute/linear.h"
@@ -381,6 +382,111 @@ TEST(L1Loss, MeanAndMaskedMatchReferenceAndFiniteDifferences) {
       EXPECT_EQ(L1LossValue(Rt(), p, t, weight, norm, loss), value);  // bitwise
     }
   }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Dropout (lib/compute/dropout.h)
+
+// The device's keep test is the host's, element for element, also where the row index times the
+// width passes 2^32; the kept share is 1 - p; each site and each first row gives its own mask.
+TEST(Dropout, DeviceMaskIsTheHostsAndKeepsOneMinusP) {
+  const int64_t rows = 96, cols = 67;
+  const std::vector<float> ones(rows * cols, 1.0f);
+  const Tensor zeros = test::UploadTensor({cols}, std::vector<float>(cols, 0.0f));
+  for (const double p : {0.1, 0.5}) {
+    for (const int64_t first_row : {int64_t{0}, int64_t{5}, (int64_t{1} << 33) + 3}) {
+      const DropoutDraw draw{p, DropoutStepKey(7, 1234), first_row};
+      const uint64_t key = draw.SiteKey(3);
+      const Tensor x = test::UploadTensor({rows, cols}, ones);
+      BiasDropoutForward(Rt(), x, zeros, draw, key);
+      const std::vector<float> got = Download(Rt(), x);
+      const uint32_t threshold = DropoutThreshold(p);
+      const float scale = static_cast<float>(1.0 / (1.0 - p));
+      int64_t kept = 0, mismatches = 0;
+      for (int64_t i = 0; i < rows * cols; ++i) {
+        const bool keeps = DropoutKeeps(key, uint64_t(first_row * cols + i), threshold);
+        kept += keeps;
+        mismatches += got[i] != (keeps ? scale : 0.0f);
+      }
+      EXPECT_EQ(mismatches, 0) << "p " << p << " first row " << first_row;
+      EXPECT_NEAR(double(kept) / double(rows * cols), 1.0 - p, 0.015);
+    }
+  }
+  // Other sites, keys and first rows draw other masks.
+  const DropoutDraw draw{0.5, DropoutStepKey(7, 1234), 0};
+  const uint32_t half = DropoutThreshold(0.5);
+  int same_site = 0, same_step = 0, same_shift = 0;
+  for (uint64_t i = 0; i < 4096; ++i) {
+    const bool k = DropoutKeeps(draw.SiteKey(0), i, half);
+    same_site += k == DropoutKeeps(draw.SiteKey(1), i, half);
+    same_step +=
+        k == DropoutKeeps(DropoutDraw{0.5, DropoutStepKey(7, 1235), 0}.SiteKey(0), i, half);
+    same_shift += k == DropoutKeeps(draw.SiteKey(0), i + 67, half);
+  }
+  for (int same : {same_site, same_step, same_shift}) EXPECT_NEAR(same / 4096.0, 0.5, 0.04);
+  EXPECT_EQ(DropoutThreshold(0.0), 0u);
+  EXPECT_EQ(DropoutThreshold(0.25), 1u << 30);
+}
+
+// Forward ((x + bias) / (1 - p) where kept) against the double reference, backward against the
+// analytic backward and central finite differences of L = sum(y * r); p = 0 is x + bias exactly.
+TEST(Dropout, ForwardBackwardMatchReferenceAndFiniteDifferences) {
+  const int64_t rows = 37, cols = 29;
+  const DropoutDraw draw{0.3, DropoutStepKey(2, 99), 11};
+  const uint64_t key = draw.SiteKey(5);
+  std::vector<float> x_host, b_host, r_host;
+  const Tensor x = test::RandomTensor({rows, cols}, 41, &x_host);
+  const Tensor bias = test::RandomTensor({cols}, 42, &b_host);
+  const Tensor r = test::RandomTensor({rows, cols}, 43, &r_host);
+  const uint32_t threshold = DropoutThreshold(draw.probability);
+  auto mask = [&](int64_t i) {
+    return DropoutKeeps(key, uint64_t(draw.first_row * cols + i), threshold)
+               ? 1.0 / (1.0 - draw.probability)
+               : 0.0;
+  };
+  auto forward = [&](const Vec& xs, const Vec& bs) {
+    Vec y(xs.size());
+    for (int64_t i = 0; i < rows * cols; ++i) y[i] = (xs[i] + bs[i % cols]) * mask(i);
+    return y;
+  };
+  const Vec xd = ToDouble(x_host), bd = ToDouble(b_host), rd = ToDouble(r_host);
+  BiasDropoutForward(Rt(), x, bias, draw, key);
+  const std::vector<float> y = Download(Rt(), x);
+  ExpectWithin("dropout forward", test::RelativeError(y, forward(xd, bd)), kForwardTolerance);
+  const Tensor again = test::UploadTensor({rows, cols}, x_host);
+  BiasDropoutForward(Rt(), again, bias, draw, key);
+  EXPECT_TRUE(test::BitwiseEqual(y, Download(Rt(), again)));
+
+  // dL/dx = r * mask (the bias's gradient is its column sum, computed by LinearBackward).
+  const Tensor dx = MakeTensor(Rt(), {rows, cols});
+  DropoutBackward(Rt(), r, dx, draw, key);
+  Vec analytic(rows * cols);
+  for (int64_t i = 0; i < rows * cols; ++i) analytic[i] = rd[i] * mask(i);
+  ExpectWithin("dropout backward", test::RelativeError(Download(Rt(), dx), analytic),
+               kBackwardTolerance);
+  ExpectWithin("dropout backward vs finite differences",
+               test::FiniteDifferenceError([&](const Vec& v) { return Dot(forward(v, bd), rd); },
+                                           xd, analytic),
+               kFdTolerance);
+  DropoutBackward(Rt(), r, r, draw, key);  // in place
+  EXPECT_TRUE(test::BitwiseEqual(Download(Rt(), dx), Download(Rt(), r)));
+
+  const Tensor plain = test::UploadTensor({rows, cols}, x_host);
+  BiasDropoutForward(Rt(), plain, bias, DropoutDraw{0.0, 1, 0}, key);
+  const std::vector<float> sum = Download(Rt(), plain);
+  int64_t exact = 0;
+  for (int64_t i = 0; i < rows * cols; ++i) exact += sum[i] == x_host[i] + b_host[i % cols];
+  EXPECT_EQ(exact, rows * cols);
+}
+
+TEST(Dropout, RejectsBadProbabilitiesAndShapes) {
+  const Tensor x = MakeTensor(Rt(), {4, 6});
+  const Tensor bias = MakeTensor(Rt(), {6}), wrong = MakeTensor(Rt(), {5});
+  for (const double p : {1.0, -0.1, 1.5})
+    EXPECT_THROW(BiasDropoutForward(Rt(), x, bias, DropoutDraw{p, 1, 0}, 1), Error);
+  EXPECT_THROW(BiasDropoutForward(Rt(), x, wrong, DropoutDraw{0.1, 1, 0}, 1), Error);
+  EXPECT_THROW(DropoutBackward(Rt(), x, bias, DropoutDraw{0.1, 1, 0}, 1), Error);
+  EXPECT_THROW(BiasDropoutForward(Rt(), x, bias, DropoutDraw{0.1, 1, -1}, 1), Error);
 }
 
 }  // namespace

@@ -74,7 +74,7 @@ TEST(SilkModel, ForwardMatchesDoubleReferenceAndIsDeterministic) {
 
 // The L1 loss's gradient of every parameter of a tiny model against central finite differences
 // of the double reference; returns the worst relative error over the tensors.
-double WorstGradientError(const ModelConfig& config, int frames) {
+double WorstGradientError(const ModelConfig& config, int frames, const DropoutDraw& dropout = {}) {
   const int batch = 2, d_in = config.d_in, d_out = config.d_out;
   SilkModel model(Rt(), config);
   model.Initialize(3);
@@ -82,7 +82,7 @@ double WorstGradientError(const ModelConfig& config, int frames) {
   std::vector<float> x_host, t_host;
   Tensor x = test::RandomTensor({batch * frames, d_in}, 11, &x_host);
   Tensor target = test::RandomTensor({batch * frames, d_out}, 12, &t_host);
-  Tensor y = model.Forward(arena, x, batch, frames);
+  Tensor y = model.Forward(arena, x, batch, frames, dropout);
   Tensor loss = arena.Alloc({1});
   Tensor dy = arena.Alloc({batch * frames, d_out});
   const float n = float(batch * frames * d_out);
@@ -91,6 +91,7 @@ double WorstGradientError(const ModelConfig& config, int frames) {
   model.Backward(arena, dy);
 
   test::ReferenceModel ref = ReferenceOf(model);
+  ref.dropout = dropout;
   const std::vector<MatD> inputs = Split(x_host, batch, frames, d_in);
   const std::vector<MatD> targets = Split(t_host, batch, frames, d_out);
   const double loss_ref = ref.L1Loss(inputs, targets);
@@ -127,6 +128,56 @@ TEST(SilkModel, L1GradientOfEveryParameterMatchesFiniteDifferences) {
   const double worst = WorstGradientError(TinyConfig(11, 6), 5);
   test::Report("tiny model L1 gradient vs finite differences (worst tensor)", worst);
   EXPECT_LE(worst, 2e-3);
+}
+
+// Training's dropout (lib/compute/dropout.h): forward and gradient against the reference with
+// the same masks; an inactive draw is the plain model bit for bit; a sample's output depends
+// on its rows of the step's batch, not on which forward (shard) computed it.
+TEST(SilkModel, DropoutForwardAndGradientMatchTheReference) {
+  const int batch = 2, frames = 7, d_in = 11, d_out = 6;
+  const DropoutDraw draw{0.3, DropoutStepKey(1, 17), 21};
+  const double worst = WorstGradientError(TinyConfig(d_in, d_out), frames, draw);
+  test::Report("tiny model with dropout 0.3: L1 gradient vs finite differences (worst tensor)",
+               worst);
+  EXPECT_LE(worst, 2e-3);
+
+  SilkModel model(Rt(), TinyConfig(d_in, d_out));
+  model.Initialize(4);
+  Arena arena(Rt());
+  std::vector<float> x_host;
+  Tensor x = test::RandomTensor({batch * frames, d_in}, 31, &x_host);
+  const std::vector<float> plain = Download(Rt(), model.Forward(arena, x, batch, frames));
+  arena.Reset();
+  const std::vector<float> inactive =
+      Download(Rt(), model.Forward(arena, x, batch, frames, DropoutDraw{0.0, 5, 3}));
+  EXPECT_TRUE(test::BitwiseEqual(plain, inactive));
+  arena.Reset();
+  const std::vector<float> dropped = Download(Rt(), model.Forward(arena, x, batch, frames, draw));
+  test::ReferenceModel ref = ReferenceOf(model);
+  ref.dropout = draw;
+  std::vector<double> want;
+  const std::vector<MatD> samples = Split(x_host, batch, frames, d_in);
+  for (int s = 0; s < batch; ++s) {
+    MatD y = ref.Forward(samples[s], s);
+    want.insert(want.end(), y.data(), y.data() + y.size());
+  }
+  const double err = test::RelativeError(dropped, want);
+  test::Report("tiny model with dropout 0.3: forward", err);
+  EXPECT_LE(err, 1e-5);
+  double difference = 0;
+  for (size_t i = 0; i < plain.size(); ++i)
+    difference = std::max(difference, double(std::fabs(plain[i] - dropped[i])));
+  EXPECT_GT(difference, 1e-2);
+
+  // The second sample alone, as a shard starting at its row of the batch: the same output.
+  arena.Reset();
+  Tensor second = TensorOver(x.buffer, x.offset + frames * d_in, {frames, d_in});
+  DropoutDraw second_draw = draw;
+  second_draw.first_row += frames;
+  const std::vector<float> alone =
+      Download(Rt(), model.Forward(arena, second, 1, frames, second_draw));
+  const std::vector<float> in_batch(dropped.begin() + frames * d_out, dropped.end());
+  EXPECT_LE(test::RelativeError(alone, test::ToDouble(in_batch)), 1e-6);
 }
 
 TEST(SilkModel, KeyframePositionEmbeddingForwardAndGradientMatchTheReference) {

@@ -34,6 +34,7 @@ TEST(CliBench, TinyJsonHasEveryMeasurement) {
   EXPECT_EQ(j.at("config").at("d_in"), 18 * 22 + 8);
   EXPECT_EQ(j.at("config").at("d_out"), 9 * 22 + 4);
   EXPECT_EQ(j.at("statistic"), "median");
+  EXPECT_EQ(j.at("dropout"), 0.0);
 
   // Every GEMM of a training step (6 Linear layers x forward, dx (not for the input layer), dW;
   // 9 attention products), each timed with both backends.
@@ -107,11 +108,27 @@ TEST(CliBench, OnlyRunsTheChosenSectionsAndTableIsDefault) {
   EXPECT_EQ(r.out.find("GFLOP/s"), std::string::npos) << r.out;
 }
 
+// --dropout: the train section's step drops (silk train --dropout), and says so.
+TEST(CliBench, DropoutTimesTheTrainingStepWithDropout) {
+  Result r = RunBench("--preset tiny --repeats 1 --batch 2 --only train --json --dropout 0.1");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j.at("dropout"), 0.1);
+  EXPECT_GT(j.at("train_step_seconds").get<double>(), 0.0);
+  r = RunBench("--preset tiny --repeats 1 --batch 2 --only train --dropout 0.1");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("training with dropout 0.1"), std::string::npos) << r.out;
+}
+
 TEST(CliBench, BadOptionsFailWithOneLine) {
   Result r = RunBench("--preset huge --json");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_TRUE(r.out.empty());
   EXPECT_NE(r.err.find("unknown preset 'huge'"), std::string::npos) << r.err;
+  r = RunBench("--preset tiny --dropout 1");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("--dropout is a probability: 0 <= p < 1, not 1\n"), std::string::npos)
+      << r.err;
   r = RunBench("--preset tiny --only warp");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("unknown section 'warp'"), std::string::npos) << r.err;

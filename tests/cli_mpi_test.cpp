@@ -163,6 +163,21 @@ TEST(CliMpi, TwoRanksOfBatch32EqualOneProcessOfBatch64) {
   ExpectSameLossCurve(two, one);
 }
 
+// Dropout's masks are drawn from (seed, step) and the rows of the global batch
+// (lib/compute/dropout.h), so the ranks' shards drop what one process's shards drop.
+TEST(CliMpi, TwoRanksEqualOneProcessWithDropout) {
+  SKIP_WITHOUT_MPI();
+  const std::string one = FreshModel("one-dropout"), two = FreshModel("two-dropout");
+  const std::string args = Data() + "--steps 10 --dropout 0.2 ";
+  Result r = Train(0, args + "--batch 64 -o " + one, "one-dropout");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = Train(2, args + "--batch 32 -o " + two, "two-dropout");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  std::string worst;
+  EXPECT_EQ(WorstRelativeDifference(two, one, &worst), 0.0) << worst;
+  ExpectSameLossCurve(two, one);
+}
+
 TEST(CliMpi, ResumeWithTwoRanksFromOneAndWithOneFromTwo) {
   SKIP_WITHOUT_MPI();
   const std::string whole = FreshModel("whole"), up = FreshModel("up"), down = FreshModel("down");

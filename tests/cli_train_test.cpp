@@ -506,6 +506,57 @@ TEST(CliTrain, LrCooldownScalesTheLastStepsRateDownLinearlyAndIsRecorded) {
   EXPECT_FALSE(fs::exists(bad));
 }
 
+// --dropout (docs/training.md, "Dropout"): recorded in the model file and the resume file, kept
+// on resume (a resumed run repeats the masks: bit for bit the uninterrupted run), changeable
+// with a line on stderr, and it changes the training from the first step's loss on.
+TEST(CliTrain, DropoutIsRecordedKeptOnResumeAndChangesTheTraining) {
+  const std::string plain = FreshModel("dropout-none"), whole = FreshModel("dropout-whole"),
+                    resumed = FreshModel("dropout-resumed");
+  const std::string args = kData + " --log-every 1 --validate-every 4 --checkpoint-every 4 ";
+  Result r = Silk(args + "--steps 8 -o " + plain, "dropout-none");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = Silk(args + "--steps 8 --dropout 0.2 -o " + whole, "dropout-whole");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = Silk(args + "--steps 4 --dropout 0.2 -o " + resumed, "dropout-resumed-1");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = Silk(args + "--steps 8 --resume -o " + resumed, "dropout-resumed-2");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(r.err.find("trained with dropout"), std::string::npos) << r.err;
+
+  const ModelFile a = LoadModelFile(plain), b = LoadModelFile(whole), c = LoadModelFile(resumed);
+  EXPECT_FALSE(a.meta.training_options.contains("dropout"));
+  EXPECT_EQ(b.meta.training_options.at("dropout"), 0.2);
+  EXPECT_EQ(c.meta.training_options.at("dropout"), 0.2);
+  EXPECT_EQ(LoadResumeFile(plain + ".resume").state.at("dropout"), 0.0);
+  EXPECT_EQ(LoadResumeFile(resumed + ".resume").state.at("dropout"), 0.2);
+  ExpectSameTensors(b.tensors, c.tensors);
+  const CsvTable without = Log(plain), with = Log(whole), again = Log(resumed);
+  const int loss = without.ColumnIndex("loss");
+  ASSERT_EQ(with.rows.size(), 8u);
+  ASSERT_EQ(again.rows.size(), 8u);
+  EXPECT_NE(with.rows[0][loss], without.rows[0][loss]);  // the same weights, dropped outputs
+  for (size_t i = 0; i < 8; ++i) EXPECT_EQ(again.rows[i][loss], with.rows[i][loss]) << i + 1;
+  const std::string name = "layers.0.f1.weight";
+  ASSERT_TRUE(a.tensors.count(name)) << name;
+  EXPECT_NE(a.tensors.at(name).data, b.tensors.at(name).data);
+
+  r = Silk(args + "--steps 9 --resume --dropout 0 -o " + resumed, "dropout-resumed-3");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("the checkpoint trained with dropout 0.2; going on with --dropout 0"),
+            std::string::npos)
+      << r.err;
+  EXPECT_EQ(LoadResumeFile(resumed + ".resume").state.at("dropout"), 0.0);
+  EXPECT_FALSE(LoadModelFile(resumed).meta.training_options.contains("dropout"));
+
+  const std::string bad = FreshModel("dropout-bad");
+  r = Silk(args + "--steps 1 --dropout 1 -o " + bad, "dropout-bad");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_EQ(LineCount(r.err), 1) << r.err;
+  EXPECT_NE(r.err.find("--dropout is a probability: 0 <= p < 1, not 1"), std::string::npos)
+      << r.err;
+  EXPECT_FALSE(fs::exists(bad));
+}
+
 TEST(CliTrain, DamagedResumeStateFailsWithOneLineNamingTheFileAndTheKey) {
   const std::string model = FreshModel("damaged-state");
   const std::string args = kData + " --log-every 1 --validate-every 1000 --mirror off ";
@@ -521,6 +572,7 @@ TEST(CliTrain, DamagedResumeStateFailsWithOneLineNamingTheFileAndTheKey) {
       {[](nlohmann::json& s) { s["sampler_epoch"] = "x"; },
        "sampler_epoch \"x\" is not a non-negative integer"},
       {[](nlohmann::json& s) { s["mirror"] = "yes"; }, "mirror \"yes\" is not true or false"},
+      {[](nlohmann::json& s) { s["dropout"] = 1.5; }, "dropout 1.5 is not a probability in [0, 1)"},
       {[](nlohmann::json& s) { s.erase("config"); }, "config is missing"},
       {[](nlohmann::json& s) { s["rng"] = "garbage"; }, "rng is not a generator state"}};
   for (const auto& [damage, message] : cases) {

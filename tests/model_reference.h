@@ -10,6 +10,8 @@
 #include <string>
 #include <vector>
 
+#include "lib/compute/dropout.h"
+
 namespace silk::test {
 
 using MatD = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
@@ -17,6 +19,9 @@ using MatD = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMaj
 struct ReferenceModel {
   int d_model = 0, layers = 0, heads = 0, d_ff = 0, d_in = 0, d_out = 0;
   std::map<std::string, MatD> weights;  // 1-D tensors are stored as 1 x n rows
+  // Training's dropout of each sublayer's output (lib/compute/dropout.h), with the host's keep
+  // test; sample s's rows are first_row + s * frames + t of the draw.
+  DropoutDraw dropout;
 
   const MatD& W(const std::string& name) const { return weights.at(name); }
 
@@ -48,8 +53,23 @@ struct ReferenceModel {
     return Linear(h, W("rel.l2.weight"), W("rel.l2.bias"));
   }
 
-  // One sample: x is frames x d_in; returns frames x d_out.
-  MatD Forward(const MatD& x) const {
+  // y kept or zeroed as the dropout of `site` draws for sample `sample`'s rows.
+  MatD Dropped(MatD y, int site, int sample) const {
+    if (!dropout.active()) return y;
+    const uint64_t key = dropout.SiteKey(site);
+    const uint32_t threshold = DropoutThreshold(dropout.probability);
+    const int64_t first = dropout.first_row + int64_t{sample} * y.rows();
+    for (int r = 0; r < y.rows(); ++r)
+      for (int c = 0; c < y.cols(); ++c)
+        y(r, c) = DropoutKeeps(key, uint64_t((first + r) * y.cols() + c), threshold)
+                      ? y(r, c) / (1.0 - dropout.probability)
+                      : 0.0;
+    return y;
+  }
+
+  // One sample (number `sample` of the batch, for dropout): x is frames x d_in; returns
+  // frames x d_out.
+  MatD Forward(const MatD& x, int sample = 0) const {
     const int frames = static_cast<int>(x.rows());
     const int d_head = d_model / heads;
     const MatD table = RelativeTable(frames);
@@ -85,11 +105,11 @@ struct ReferenceModel {
         }
         attended.block(0, head * d_head, frames, d_head) = logits * v;
       }
-      h += Linear(attended, W(p + "o.weight"), W(p + "o.bias"));
+      h += Dropped(Linear(attended, W(p + "o.weight"), W(p + "o.bias")), 2 * l, sample);
       MatD ff = Linear(LayerNorm(h, W(p + "ln2.weight"), W(p + "ln2.bias")), W(p + "f1.weight"),
                        W(p + "f1.bias"));
       ff = ff.cwiseMax(0.0);
-      h += Linear(ff, W(p + "f2.weight"), W(p + "f2.bias"));
+      h += Dropped(Linear(ff, W(p + "f2.weight"), W(p + "f2.bias")), 2 * l + 1, sample);
     }
     return Linear(LayerNorm(h, W("ln.weight"), W("ln.bias")), W("out.weight"), W("out.bias"));
   }
@@ -99,7 +119,7 @@ struct ReferenceModel {
     double sum = 0;
     size_t count = 0;
     for (size_t s = 0; s < inputs.size(); ++s) {
-      MatD y = Forward(inputs[s]);
+      MatD y = Forward(inputs[s], static_cast<int>(s));
       sum += (y - targets[s]).cwiseAbs().sum();
       count += y.size();
     }

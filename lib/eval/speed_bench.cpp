@@ -12,10 +12,12 @@
 #include <unordered_map>
 
 #include "lib/compute/clblast_tuning.h"
+#include "lib/compute/dropout.h"
 #include "lib/compute/gemm.h"
 #include "lib/compute/loss.h"
 #include "lib/compute/optimizer.h"
 #include "lib/util/error.h"
+#include "lib/util/text.h"
 
 namespace silk {
 
@@ -215,6 +217,8 @@ double BenchResult::train_samples_per_second() const {
 BenchResult RunBench(const BenchOptions& options) {
   if (options.batch < 1 || options.frames < 1 || options.joints < 1 || options.repeats < 1)
     throw Error("silk bench: --batch, --frames, --joints and --repeats must be at least 1");
+  if (!(options.dropout >= 0 && options.dropout < 1))
+    throw Error("--dropout is a probability: 0 <= p < 1, not " + ShortNumber(options.dropout));
   for (const std::string& s : options.sections)
     if (std::find(kSections.begin(), kSections.end(), s) == kSections.end())
       throw Error("silk bench: unknown section '" + s + "' (expected gemm, forward, train, fill)");
@@ -275,9 +279,11 @@ BenchResult RunBench(const BenchOptions& options) {
     result.forward_min_seconds = t.minimum;
   }
   if (Wanted(options, "train")) {
+    int64_t step = 0;  // each repeat draws its own dropout masks, as training's steps do
     const Timing t = TimeRepeats(rt, options.repeats, 1, [&] {
       arena.Reset();
-      const Tensor y = model.Forward(arena, x, options.batch, options.frames);
+      const DropoutDraw dropout{options.dropout, DropoutStepKey(1, step++), 0};
+      const Tensor y = model.Forward(arena, x, options.batch, options.frames, dropout);
       L1LossForward(rt, y, targets, nullptr, normaliser, loss);
       const Tensor dy = arena.Alloc({rows, c.d_out});
       L1LossBackward(rt, y, targets, nullptr, normaliser, dy);
@@ -343,6 +349,7 @@ nlohmann::json BenchJson(const BenchResult& r) {
       {"frames", r.options.frames},
       {"joints", r.options.joints},
       {"repeats", r.options.repeats},
+      {"dropout", r.options.dropout},
       {"statistic", "median"},
       {"clblast_overrides", r.options.clblast_overrides},
       {"clblast_tuning", r.clblast_tuning},
@@ -388,8 +395,12 @@ std::string BenchTable(const BenchResult& r) {
                 static_cast<long long>(r.parameter_count));
   out << line;
   std::snprintf(line, sizeof line,
-                "device %s / %s; batch %d x %d frames; median (and minimum) of %d after a warm-up\n\n",
+                "device %s / %s; batch %d x %d frames%s; median (and minimum) of %d after a "
+                "warm-up\n\n",
                 r.platform_name.c_str(), r.device_name.c_str(), r.options.batch, r.options.frames,
+                r.options.dropout > 0
+                    ? (", training with dropout " + ShortNumber(r.options.dropout)).c_str()
+                    : "",
                 r.options.repeats);
   out << line;
   if (!r.gemms.empty()) {
@@ -420,8 +431,7 @@ std::string BenchTable(const BenchResult& r) {
       out << " " << b << " " << Milliseconds(step_seconds[b]);
     out << "\n\n";
   }
-  auto row = [&](const char* what, double seconds, double minimum,
-                 const std::string& extra = "") {
+  auto row = [&](const char* what, double seconds, double minimum, const std::string& extra = "") {
     if (seconds < 0) return;
     std::snprintf(line, sizeof line, "%-26s %14s  (min %s)  %s\n", what,
                   Milliseconds(seconds).c_str(), Milliseconds(minimum).c_str(), extra.c_str());

@@ -21,6 +21,8 @@ struct BenchOptions {
   int frames = 41;
   int joints = 22;  // d_in = 18J + 8, d_out = 9J + 4 (as ../shared/bench/torch_reference.py)
   int repeats = 5;
+  // The train section's dropout probability (lib/compute/dropout.h; 0 = none, the design's).
+  double dropout = 0;
   std::string device;  // cl::SelectDevice selector
   // The measurements to make, a subset of {"gemm", "forward", "train", "fill"}; empty = all.
   // (One section alone is what a per-kernel profiler such as POCL_TRACING=cq should see.)

@@ -83,6 +83,8 @@ SilkModel::SilkModel(const cl::Runtime& rt, const ModelConfig& config)
   }
   bindings_.clear();
   Zero(*rt_, TensorOver(grads_, 0, {parameter_count_}));
+  zero_bias_ = MakeTensor(rt, {d});
+  Zero(*rt_, zero_bias_);
   Initialize(0);
 }
 
@@ -137,13 +139,23 @@ void SilkModel::Initialize(uint64_t seed) {
   Upload(*rt_, TensorOver(values_, 0, {parameter_count_}), host);
 }
 
-Tensor SilkModel::Forward(Arena& arena, const Tensor& input, int batch, int frames) {
+Tensor SilkModel::Forward(Arena& arena, const Tensor& input, int batch, int frames,
+                          const DropoutDraw& dropout) {
   const int64_t rows = int64_t{batch} * frames;
   const int d = config_.d_model;
   RequireShape(input, {rows, config_.d_in}, "SilkModel::Forward", "input");
   batch_ = batch;
   frames_ = frames;
   input_ = input;
+  dropout_ = dropout;
+  // A sublayer's output (x W^T in `branch`, its bias `lin_bias`): with dropout, the bias is
+  // added and the sum dropped here, and the residual step adds no bias; else the residual step
+  // adds the bias.
+  auto sublayer_bias = [&](const Tensor& branch, const Tensor& lin_bias, int site) {
+    if (!dropout_.active()) return lin_bias;
+    BiasDropoutForward(*rt_, branch, lin_bias, dropout_, dropout_.SiteKey(site));
+    return zero_bias_;
+  };
 
   const Tensor table = relative_.Forward(arena, frames, &d_table_);
   // The residual stream h, each step fused with the LayerNorm that reads it: h = GEMM + bias
@@ -194,13 +206,14 @@ Tensor SilkModel::Forward(Arena& arena, const Tensor& input, int batch, int fram
     // h_mid = h_in + o(attended), and ln2 = LN(h_mid).
     a.h_mid = arena.Alloc({rows, d});
     LinearNoBiasForward(*rt_, a.attended, lw.o_w, a.h_mid);
-    a.ln2 = stream_norm(a.h_mid, lw.o_b, &a.h_in, lw.ln2_w, lw.ln2_b, &a.ln2_mean, &a.ln2_rstd);
+    a.ln2 = stream_norm(a.h_mid, sublayer_bias(a.h_mid, lw.o_b, 2 * l), &a.h_in, lw.ln2_w, lw.ln2_b,
+                        &a.ln2_mean, &a.ln2_rstd);
     a.ff_act = arena.Alloc({rows, config_.d_ff});
     LinearReluForward(*rt_, a.ln2, lw.f1_w, lw.f1_b, a.ff_act);
     // h_out = h_mid + f2(ff_act): its bias and residual go with the next LayerNorm.
     h = arena.Alloc({rows, d});
     LinearNoBiasForward(*rt_, a.ff_act, lw.f2_w, h);
-    pending_bias = lw.f2_b;
+    pending_bias = sublayer_bias(h, lw.f2_b, 2 * l + 1);
     pending_residual = &a.h_mid;
   }
   final_in_ = h;
@@ -226,17 +239,26 @@ void SilkModel::Backward(Arena& arena, const Tensor& d_output) {
 
   Tensor d_ff = arena.Alloc({rows, config_.d_ff});
   Tensor d_attended = arena.Alloc({rows, d});
+  // The gradient of a sublayer's output: the residual stream's, through the forward's dropout.
+  const Tensor d_kept = dropout_.active() ? arena.Alloc({rows, d}) : Tensor();
+  auto sublayer_gradient = [&](const Tensor& d_stream, int site) {
+    if (!dropout_.active()) return d_stream;
+    DropoutBackward(*rt_, d_stream, d_kept, dropout_, dropout_.SiteKey(site));
+    return d_kept;
+  };
   for (int l = config_.layers - 1; l >= 0; --l) {
     const LayerWeights& lw = w_.layers[l];
     const LayerWeights& lg = g_.layers[l];
     LayerActivations& a = acts_[l];
     // h_out = h_mid + f2(relu(f1(ln2(h_mid)))): dh is d h_out, and becomes d h_mid.
-    LinearBackward(*rt_, a.ff_act, lw.f2_w, dh, &d_ff, lg.f2_w, lg.f2_b);
+    LinearBackward(*rt_, a.ff_act, lw.f2_w, sublayer_gradient(dh, 2 * l + 1), &d_ff, lg.f2_w,
+                   lg.f2_b);
     LinearReluBackward(*rt_, a.ln2, lw.f1_w, a.ff_act, d_ff, d_ff, &d_ln, lg.f1_w, lg.f1_b);
     LayerNormBackward(*rt_, a.h_mid, lw.ln2_w, a.ln2_mean, a.ln2_rstd, d_ln, &dh, lg.ln2_w,
                       lg.ln2_b, /*accumulate=*/true);
     // h_mid = h_in + o(attention(qkv(ln1(h_in)))): dh becomes d h_in.
-    LinearBackward(*rt_, a.attended, lw.o_w, dh, &d_attended, lg.o_w, lg.o_b);
+    LinearBackward(*rt_, a.attended, lw.o_w, sublayer_gradient(dh, 2 * l), &d_attended, lg.o_w,
+                   lg.o_b);
     Arena::Mark scratch = arena.mark();
     Tensor d_qkv = attention_[l].Backward(arena, d_attended, d_table_);
     LinearBackward(*rt_, a.ln1, lw.qkv_w, d_qkv, &d_ln, lg.qkv_w, lg.qkv_b);

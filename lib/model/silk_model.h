@@ -18,6 +18,7 @@
 
 #include "lib/compute/attention.h"
 #include "lib/compute/device.h"
+#include "lib/compute/dropout.h"
 #include "lib/compute/optimizer.h"
 #include "lib/compute/tensor.h"
 #include "lib/model/model_config.h"
@@ -49,8 +50,12 @@ class SilkModel {
   void Initialize(uint64_t seed);
 
   // input (batch*frames, d_in) contiguous; returns (batch*frames, d_out) from `arena`. The
-  // activations the backward needs stay in `arena` until it is rewound.
-  Tensor Forward(Arena& arena, const Tensor& input, int batch, int frames);
+  // activations the backward needs stay in `arena` until it is rewound. With an active
+  // `dropout` (training only), each sublayer's output (attention and feed-forward, bias
+  // included) is dropped before it joins the residual stream; layer l's two sites are 2l and
+  // 2l + 1 (DropoutDraw::SiteKey). The backward uses the same draw.
+  Tensor Forward(Arena& arena, const Tensor& input, int batch, int frames,
+                 const DropoutDraw& dropout = {});
   // d_output as Forward's output. Overwrites every parameter gradient (no need to zero).
   void Backward(Arena& arena, const Tensor& d_output);
 
@@ -83,6 +88,7 @@ class SilkModel {
   const cl::Runtime* rt_;
   ModelConfig config_;
   cl::Buffer values_, grads_;
+  Tensor zero_bias_;  // (d_model) zeros: the fused LayerNorm's bias once dropout has added it
   std::vector<Parameter> parameters_;
   std::vector<std::pair<Tensor*, Tensor*>> bindings_;  // member tensors to bind, ctor only
   int64_t parameter_count_ = 0;
@@ -93,6 +99,7 @@ class SilkModel {
 
   // The last forward.
   int batch_ = 0, frames_ = 0;
+  DropoutDraw dropout_;
   Tensor input_, d_table_, final_in_, final_ln_, final_mean_, final_rstd_;
   Tensor kp_in_, kp_pre_, kp_act_;  // keypos: (rows, 2) positions, l1 output, PReLU output
   std::vector<LayerActivations> acts_;

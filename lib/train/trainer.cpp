@@ -15,6 +15,7 @@
 #include <string_view>
 
 #include "dataio/mirror.h"
+#include "lib/compute/dropout.h"
 #include "lib/compute/elementwise.h"
 #include "lib/compute/loss.h"
 #include "lib/compute/optimizer.h"
@@ -23,6 +24,7 @@
 #include "lib/train/shards.h"
 #include "lib/util/atomic_file.h"
 #include "lib/util/error.h"
+#include "lib/util/text.h"
 
 namespace silk {
 
@@ -58,6 +60,9 @@ void CheckResumeState(const nlohmann::json& state, const std::string& resume_pat
          return v == GapDrawName(GapDraw::kUniform) || v == GapDrawName(GapDraw::kInverse);
        },
        "\"uniform\" or \"inverse\""},
+      {"dropout", false,
+       [](const Json& v) { return v.is_number() && v.get<double>() >= 0 && v.get<double>() < 1; },
+       "a probability in [0, 1)"},
       {"seed", false, [](const Json& v) { return v.is_number_unsigned(); },
        "a non-negative integer"},
       {"adam_step", false, [](const Json& v) { return v.is_number_integer(); }, "an integer"},
@@ -202,7 +207,7 @@ class TrainingRun {
   bool TrainStep();
   void SumShards(const std::vector<WindowRef>& windows, int missing, ShardRange node, int depth);
   void RunShard(const std::vector<WindowRef>& windows, int missing, int shard);
-  Tensor RunModel(int frames, bool backward, int loss_windows);
+  Tensor RunModel(int frames, bool backward, int loss_windows, const DropoutDraw& dropout = {});
   bool SumOverRanks(const std::vector<WindowRef>& windows, int missing);
   void FixedOrderSum(size_t width);
   // ---- Validation, log, checkpoints ----
@@ -236,6 +241,7 @@ class TrainingRun {
   DataOptions data_options_;
   bool mirror_ = false;                         // the training takes are also used mirrored
   GapDraw gap_draw_ = GapDraw::kUniform;        // --gap-draw, or the resumed checkpoint's
+  double dropout_ = 0;                          // --dropout, or the resumed checkpoint's
   std::optional<silk::Checkpoint> checkpoint_;  // --resume: read in SetUp, used up by Resume
   bool control_ = false;                        // --extra-keys or --known-root above 0
   std::optional<ModelFile> init_;               // --init-from
@@ -329,6 +335,8 @@ void TrainingRun::CheckOptions() const {
     if (value < 1)
       throw Error(std::string(name) + " must be at least 1, not " + std::to_string(value));
   if (o_.validation_windows < 0) throw Error("--validation-windows must not be negative");
+  if (o_.dropout && !(*o_.dropout >= 0 && *o_.dropout < 1))
+    throw Error("--dropout is a probability: 0 <= p < 1, not " + ShortNumber(*o_.dropout));
   if (o_.lr_cooldown < 0 || o_.lr_cooldown > o_.steps)
     throw Error("--lr-cooldown must be 0..--steps (" + std::to_string(o_.steps) + "), not " +
                 std::to_string(o_.lr_cooldown));
@@ -436,6 +444,14 @@ void TrainingRun::LoadData() {
     gap_draw_ = o_.gap_draw.value_or(GapDraw::kInverse);
   }
   training_options_["gap_draw"] = GapDrawName(gap_draw_);
+  // --dropout as given, else 0 for a new run and the checkpoint's for a resumed one (one from
+  // before the option had none).
+  const double resumed_dropout = o_.resume ? checkpoint_->resume.state.value("dropout", 0.0) : 0.0;
+  dropout_ = o_.dropout.value_or(resumed_dropout);
+  if (o_.resume && dropout_ != resumed_dropout)
+    Say("the checkpoint trained with dropout " + ShortNumber(resumed_dropout) +
+        "; going on with --dropout " + ShortNumber(dropout_));
+  if (dropout_ > 0) training_options_["dropout"] = dropout_;
   if (control_) {
     training_options_["extra_keys"] = o_.extra_keys;
     training_options_["known_root"] = o_.known_root;
@@ -706,7 +722,8 @@ void TrainingRun::PlanMemory() {
   arena_.emplace(rt);
   Zero(rt, inputs_);
   Zero(rt, targets_);
-  RunModel(max_frames, true, shard_);
+  // With dropout the backward holds one more tensor: plan with it.
+  RunModel(max_frames, true, shard_, DropoutDraw{dropout_, 0, 0});
   arena_->set_growth_allowed(false);
   rt.Finish();
 
@@ -839,18 +856,23 @@ void TrainingRun::RunShard(const std::vector<WindowRef>& windows, int missing, i
   const int64_t rows = int64_t{shard_} * batch.frames;
   Upload(*rt_, TensorOver(inputs_.buffer, 0, {rows, config_.d_in}), batch.inputs);
   Upload(*rt_, TensorOver(targets_.buffer, 0, {rows, config_.d_out}), batch.outputs);
-  RunModel(batch.frames, true, global_batch_);
+  // Dropout masks from (seed, step) and the shard's first row of the global batch, so they do
+  // not depend on the number of ranks or shards either.
+  RunModel(batch.frames, true, global_batch_,
+           DropoutDraw{dropout_, DropoutStepKey(o_.seed, step_),
+                       int64_t{shard} * shard_ * batch.frames});
 }
 
 // One shard of `frames`-frame windows from inputs_/targets_ through the model; the loss into
 // loss_. The loss is the mean over the rows of `loss_windows` windows: the global batch in
 // training, so that the shards' gradients sum to the gradient of the whole batch.
-Tensor TrainingRun::RunModel(int frames, bool backward, int loss_windows) {
+Tensor TrainingRun::RunModel(int frames, bool backward, int loss_windows,
+                             const DropoutDraw& dropout) {
   const int64_t rows = int64_t{shard_} * frames;
   Tensor x = TensorOver(inputs_.buffer, 0, {rows, config_.d_in});
   Tensor target = TensorOver(targets_.buffer, 0, {rows, config_.d_out});
   arena_->Reset();
-  Tensor y = model_->Forward(*arena_, x, shard_, frames);
+  Tensor y = model_->Forward(*arena_, x, shard_, frames, dropout);
   const float n = float(int64_t{loss_windows} * frames * config_.d_out);
   L1LossForward(*rt_, y, target, nullptr, n, loss_);
   if (backward) {
@@ -1012,6 +1034,7 @@ void TrainingRun::WriteCheckpoint() {
                   {"max_missing", o_.data_options.max_missing},
                   {"mirror", mirror_},
                   {"gap_draw", GapDrawName(gap_draw_)},
+                  {"dropout", dropout_},
                   {"seed", o_.seed},
                   {"adam_step", optimiser_->step()},
                   {"validation_loss", validation_loss_},

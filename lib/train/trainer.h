@@ -69,6 +69,10 @@ struct TrainOptions {
   // draws inverse (since session 12, where it measurably helped at short gaps; uniform is the
   // design's), a resumed one as its checkpoint did.
   std::optional<GapDraw> gap_draw;
+  // --dropout P (docs/training.md, "Dropout"): each sublayer's output is dropped with
+  // probability P in training (lib/compute/dropout.h; validation and fill never drop).
+  // nullopt: 0 (the design's) for a new run, the checkpoint's for a resumed one.
+  std::optional<double> dropout;
   // --init-from MODEL: start from that model file's weights, normalisation, sizes and step
   // (the learning-rate schedule goes on from it; fresh AdamW moments). Input columns the file
   // lacks (the known-mask ones) start with zero weights, so step 0 computes the file's function.
