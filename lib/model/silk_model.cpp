@@ -203,14 +203,15 @@ Tensor SilkModel::Forward(Arena& arena, const Tensor& input, int batch, int fram
     a.qkv = arena.Alloc({rows, 3 * d});
     LinearForward(*rt_, a.ln1, lw.qkv_w, lw.qkv_b, a.qkv);
     a.attended = attention_[l].Forward(arena, a.qkv, table, batch);
-    // h_mid = h_in + o(attended), and ln2 = LN(h_mid).
+    // h_mid = h_in + o(attended) (dropped in training), and ln2 = LN(h_mid).
     a.h_mid = arena.Alloc({rows, d});
     LinearNoBiasForward(*rt_, a.attended, lw.o_w, a.h_mid);
     a.ln2 = stream_norm(a.h_mid, sublayer_bias(a.h_mid, lw.o_b, 2 * l), &a.h_in, lw.ln2_w, lw.ln2_b,
                         &a.ln2_mean, &a.ln2_rstd);
     a.ff_act = arena.Alloc({rows, config_.d_ff});
     LinearReluForward(*rt_, a.ln2, lw.f1_w, lw.f1_b, a.ff_act);
-    // h_out = h_mid + f2(ff_act): its bias and residual go with the next LayerNorm.
+    // h_out = h_mid + f2(ff_act) (dropped in training): its bias (unless dropout added it) and
+    // residual go with the next LayerNorm.
     h = arena.Alloc({rows, d});
     LinearNoBiasForward(*rt_, a.ff_act, lw.f2_w, h);
     pending_bias = sublayer_bias(h, lw.f2_b, 2 * l + 1);
