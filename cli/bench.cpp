@@ -62,6 +62,7 @@ int Run(const Args& args) {
   }
   o.sections = SplitCommas(only);
   o.gemm_backends = SplitCommas(vm["gemm-backends"].as<std::string>());
+  CheckBenchOptions(o);  // bad options: the error line alone, before the progress line
   std::cerr << "silk bench: measuring preset " << o.preset << " (the first run compiles "
             << "kernels)\n";
   const BenchResult result = RunBench(o);

@@ -127,11 +127,12 @@ TEST(CliBench, BadOptionsFailWithOneLine) {
   EXPECT_NE(r.err.find("unknown preset 'huge'"), std::string::npos) << r.err;
   r = RunBench("--preset tiny --dropout 1");
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_NE(r.err.find("--dropout is a probability: 0 <= p < 1, not 1\n"), std::string::npos)
-      << r.err;
+  EXPECT_EQ(r.err, "silk bench: error: --dropout is a probability: 0 <= p < 1, not 1\n") << r.err;
   r = RunBench("--preset tiny --only warp");
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_NE(r.err.find("unknown section 'warp'"), std::string::npos) << r.err;
+  EXPECT_EQ(r.err,
+            "silk bench: error: unknown section 'warp' (expected gemm, forward, train, fill)\n")
+      << r.err;
   r = RunBench("--preset tiny --gemm eigen");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_TRUE(r.out.empty());

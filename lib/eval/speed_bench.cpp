@@ -135,7 +135,7 @@ std::string MiB(int64_t bytes) {
 void ApplyClblastOverride(const cl::Runtime& rt, const std::string& text) {
   const size_t colon = text.find(':');
   if (colon == std::string::npos || colon == 0)
-    throw Error("silk bench: --clblast '" + text + "': expected Kernel:NAME=VALUE,...");
+    throw Error("--clblast '" + text + "': expected Kernel:NAME=VALUE,...");
   const std::string kernel = text.substr(0, colon);
   std::unordered_map<std::string, size_t> parameters;
   std::stringstream in(text.substr(colon + 1));
@@ -149,13 +149,13 @@ void ApplyClblastOverride(const cl::Runtime& rt, const std::string& text) {
       used = 0;
     }
     if (eq == std::string::npos || eq == 0 || used == 0 || used != item.size() - eq - 1)
-      throw Error("silk bench: --clblast '" + text + "': bad parameter '" + item + "'");
+      throw Error("--clblast '" + text + "': bad parameter '" + item + "'");
     parameters[item.substr(0, eq)] = value;
   }
   const clblast::StatusCode status =
       clblast::OverrideParameters(rt.device_id(), kernel, clblast::Precision::kSingle, parameters);
   if (status != clblast::StatusCode::kSuccess)
-    throw Error("silk bench: --clblast '" + text +
+    throw Error("--clblast '" + text +
                 "': CLBlast OverrideParameters failed with "
                 "status " +
                 std::to_string(static_cast<int>(status)) + " (-2048 = a parameter is missing)");
@@ -214,14 +214,19 @@ double BenchResult::train_samples_per_second() const {
   return train_step_seconds > 0 ? options.batch / train_step_seconds : 0.0;
 }
 
-BenchResult RunBench(const BenchOptions& options) {
+void CheckBenchOptions(const BenchOptions& options) {
+  ModelConfig::Preset(options.preset, 1, 1);  // throws for an unknown preset
   if (options.batch < 1 || options.frames < 1 || options.joints < 1 || options.repeats < 1)
-    throw Error("silk bench: --batch, --frames, --joints and --repeats must be at least 1");
+    throw Error("--batch, --frames, --joints and --repeats must be at least 1");
   if (!(options.dropout >= 0 && options.dropout < 1))
     throw Error("--dropout is a probability: 0 <= p < 1, not " + ShortNumber(options.dropout));
   for (const std::string& s : options.sections)
     if (std::find(kSections.begin(), kSections.end(), s) == kSections.end())
-      throw Error("silk bench: unknown section '" + s + "' (expected gemm, forward, train, fill)");
+      throw Error("unknown section '" + s + "' (expected gemm, forward, train, fill)");
+}
+
+BenchResult RunBench(const BenchOptions& options) {
+  CheckBenchOptions(options);
   BenchResult result;
   result.options = options;
   result.config =
@@ -303,7 +308,7 @@ BenchResult RunBench(const BenchOptions& options) {
         Upload(rt, in, host);
         const Tensor y = model.Forward(arena, in, windows, options.frames);
         const std::vector<float> out = Download(rt, y);
-        if (out.empty()) throw Error("silk bench: empty fill output");
+        if (out.empty()) throw Error("empty fill output");
       });
     };
     rt.set_weights_frozen(true);  // as silk fill: the weights are packed once

@@ -97,6 +97,8 @@ std::vector<GemmMeasurement> StepGemms(const ModelConfig& config, int64_t batch,
 std::map<std::string, double> StepGemmSeconds(const std::vector<GemmMeasurement>& gemms);
 
 // Throws silk::Error for bad options (unknown preset or section, sizes < 1).
+// Throws silk::Error (one line, naming the option) for options RunBench cannot run.
+void CheckBenchOptions(const BenchOptions& options);
 BenchResult RunBench(const BenchOptions& options);
 
 // One JSON object: options, config, device, "gemm": [...], the times in seconds, memory bytes.
