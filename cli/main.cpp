@@ -124,8 +124,10 @@ int main(int argc, char** argv) {
     // One line whatever user text the message echoes (names, options): newlines escaped. One
     // write, so that no other output (mpirun's notes about another rank) lands inside it.
     std::cerr << "silk " + name + ": error: " + silk::Printable(e.what()) + "\n";
+    silk::QuietInterruptions();
   } catch (...) {
     std::cerr << "silk " << name << ": error: unknown failure\n";
+    silk::QuietInterruptions();
   }
   // Programs this command compiled from source are written to the kernel cache by a detached
   // `silk save-kernels`, so that the next command starts without compiling.

@@ -6,12 +6,14 @@
 // sanitizer build), invalid UTF-8 names.
 
 #include <gtest/gtest.h>
+#include <signal.h>
 #include <sys/stat.h>
 #include <sys/sysmacros.h>
 #include <sys/types.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -242,6 +244,33 @@ TEST(AtomicWrite, FifoIsWrittenInPlace) {  // D4
   ASSERT_EQ(::lstat(fifo.c_str(), &st), 0);
   EXPECT_TRUE(S_ISFIFO(st.st_mode));
   EXPECT_EQ(ReadWholeFile((dir / "received").string()), "through the pipe");
+}
+
+// A signal prints one "interrupted" line, unless the command already printed its error line
+// (QuietInterruptions): then it only exits 128 + the signal. Under mpirun, the rank that printed
+// the error can get mpirun's SIGTERM while it exits.
+TEST(Interruption, SignalPrintsOneLineUnlessTheErrorWasAlreadyPrinted) {
+  const fs::path dir = FreshDir("interrupted");
+  for (const bool quiet : {false, true}) {
+    const fs::path err = dir / (quiet ? "quiet.err" : "loud.err");
+    const pid_t child = ::fork();
+    if (child == 0) {
+      std::FILE* f = std::freopen(err.c_str(), "w", stderr);
+      (void)f;
+      InstallTemporaryCleanup("silk test");
+      if (quiet) QuietInterruptions();
+      ::raise(SIGTERM);
+      ::_exit(0);  // not reached
+    }
+    int status = 0;
+    ASSERT_EQ(::waitpid(child, &status, 0), child);
+    ASSERT_TRUE(WIFEXITED(status));
+    EXPECT_EQ(WEXITSTATUS(status), 128 + SIGTERM);
+    EXPECT_EQ(ReadWholeFile(err.string()),
+              quiet ? ""
+                    : "silk test: error: interrupted by SIGTERM before finishing; "
+                      "temporary files removed\n");
+  }
 }
 
 TEST(AtomicWrite, CharacterDeviceIsWrittenInPlaceAndEnospcReported) {  // D4

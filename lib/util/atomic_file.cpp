@@ -46,6 +46,7 @@ struct TemporarySlot {
 };
 TemporarySlot g_temporaries[kTemporarySlots];
 char g_label[256] = "silk";
+volatile sig_atomic_t g_quiet = 0;  // QuietInterruptions
 
 // Blocks the cleanup signals of the calling thread while it lives.
 class BlockCleanupSignals {
@@ -110,10 +111,12 @@ extern "C" void CleanupAndExit(int signal_number) {
   const char* name = signal_number == SIGINT    ? "SIGINT"
                      : signal_number == SIGTERM ? "SIGTERM"
                                                 : "SIGHUP";
-  WriteStderr(g_label);
-  WriteStderr(": error: interrupted by ");
-  WriteStderr(name);
-  WriteStderr(" before finishing; temporary files removed\n");
+  if (!g_quiet) {
+    WriteStderr(g_label);
+    WriteStderr(": error: interrupted by ");
+    WriteStderr(name);
+    WriteStderr(" before finishing; temporary files removed\n");
+  }
   ::_exit(128 + signal_number);
 }
 
@@ -244,6 +247,8 @@ int SweepStaleTemporaries(const std::string& folder, const std::string& name) {
   ::closedir(dir);
   return removed;
 }
+
+void QuietInterruptions() { g_quiet = 1; }
 
 void InstallTemporaryCleanup(const std::string& label) {
   std::snprintf(g_label, sizeof g_label, "%s", label.c_str());

@@ -29,6 +29,11 @@ int SweepStaleTemporaries(const std::string& folder, const std::string& name = "
 // Code that wants to handle a signal itself (silk train's loop) installs its own handler and
 // restores this one afterwards. The CLI calls it once at start.
 void InstallTemporaryCleanup(const std::string& label);
+// After the command's one error line (or a rank's exit because another rank printed it): a
+// signal from then on still removes the temporaries and exits with 128 + the signal number,
+// but prints nothing, so that mpirun's SIGTERM to a rank that is already exiting does not add
+// a second error line.
+void QuietInterruptions();
 
 // An exclusive lock on "PATH.lock" (flock, released when the object dies or the process
 // exits, even by kill -9), so that two processes do not write the same outputs at once.
