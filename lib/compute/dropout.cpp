@@ -13,7 +13,7 @@ namespace silk {
 namespace {
 
 void RequireProbability(double p, const char* op) {
-  if (!(p >= 0 && p < 1))
+  if (!IsDropoutProbability(p))
     throw Error(std::string(op) + ": dropout probability " + ShortNumber(p) + " is not in [0, 1)");
 }
 
@@ -31,6 +31,11 @@ void SetMaskArgs(cl::Kernel& k, cl_uint first, const Tensor& t, const DropoutDra
 }
 
 }  // namespace
+
+void RequireDropoutOption(double p) {
+  if (!IsDropoutProbability(p))
+    throw Error("--dropout is a probability: 0 <= p < 1, not " + ShortNumber(p));
+}
 
 uint32_t DropoutThreshold(double p) {
   RequireProbability(p, "DropoutThreshold");

@@ -23,6 +23,12 @@ constexpr uint64_t MixBits(uint64_t z) {
   return z ^ (z >> 31);
 }
 
+// The probabilities dropout takes: 0 <= p < 1 (NaN is none of them).
+constexpr bool IsDropoutProbability(double p) { return p >= 0 && p < 1; }
+// Throws silk::Error "--dropout is a probability: 0 <= p < 1, not P" for any other value (the
+// option's one check, for silk train and silk bench).
+void RequireDropoutOption(double p);
+
 // The drop threshold for probability p in [0, 1): element kept when its 32-bit draw is at least
 // this, so it is kept with probability 1 - threshold / 2^32.
 uint32_t DropoutThreshold(double p);

@@ -218,8 +218,7 @@ void CheckBenchOptions(const BenchOptions& options) {
   ModelConfig::Preset(options.preset, 1, 1);  // throws for an unknown preset
   if (options.batch < 1 || options.frames < 1 || options.joints < 1 || options.repeats < 1)
     throw Error("--batch, --frames, --joints and --repeats must be at least 1");
-  if (!(options.dropout >= 0 && options.dropout < 1))
-    throw Error("--dropout is a probability: 0 <= p < 1, not " + ShortNumber(options.dropout));
+  RequireDropoutOption(options.dropout);
   for (const std::string& s : options.sections)
     if (std::find(kSections.begin(), kSections.end(), s) == kSections.end())
       throw Error("unknown section '" + s + "' (expected gemm, forward, train, fill)");

@@ -61,7 +61,7 @@ void CheckResumeState(const nlohmann::json& state, const std::string& resume_pat
        },
        "\"uniform\" or \"inverse\""},
       {"dropout", false,
-       [](const Json& v) { return v.is_number() && v.get<double>() >= 0 && v.get<double>() < 1; },
+       [](const Json& v) { return v.is_number() && IsDropoutProbability(v.get<double>()); },
        "a probability in [0, 1)"},
       {"seed", false, [](const Json& v) { return v.is_number_unsigned(); },
        "a non-negative integer"},
@@ -335,8 +335,7 @@ void TrainingRun::CheckOptions() const {
     if (value < 1)
       throw Error(std::string(name) + " must be at least 1, not " + std::to_string(value));
   if (o_.validation_windows < 0) throw Error("--validation-windows must not be negative");
-  if (o_.dropout && !(*o_.dropout >= 0 && *o_.dropout < 1))
-    throw Error("--dropout is a probability: 0 <= p < 1, not " + ShortNumber(*o_.dropout));
+  if (o_.dropout) RequireDropoutOption(*o_.dropout);
   if (o_.lr_cooldown < 0 || o_.lr_cooldown > o_.steps)
     throw Error("--lr-cooldown must be 0..--steps (" + std::to_string(o_.steps) + "), not " +
                 std::to_string(o_.lr_cooldown));
