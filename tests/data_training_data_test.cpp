@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <iterator>
 
 #include "lib/train/corpus.h"
 #include "lib/util/atomic_file.h"
@@ -125,6 +126,35 @@ TEST(TrainingDataReal, CorruptFileAmongGoodOnesIsNamed) {
   ASSERT_EQ(files.size(), 2u);
   std::string message = ErrorOf([&] { LoadTrainingCorpus(files, "", DataOptions()); });
   EXPECT_EQ(message.rfind(broken.string(), 0), 0u) << message;
+}
+
+TEST(TrainingDataReal, FailedLoadLeavesNoEmptyCacheFolderButKeepsGoodEntries) {
+  fs::path folder = FreshDir("failed_load");
+  const std::string text = ReadWholeFile((kData / "lafan1/push1_subject2.bvh").string());
+  fs::path good = folder / "a_push1_subject2.bvh";
+  fs::path broken = folder / "b_push9_subject2.bvh";
+  std::ofstream(good, std::ios::binary) << text;
+  std::ofstream(broken, std::ios::binary) << text.substr(0, text.size() / 2 + 13);
+
+  // The only file is bad: the folder this load created is gone again.
+  fs::path cache = folder / "m.safetensors.cache";
+  std::string message = ErrorOf([&] { LoadTrainingCorpus({broken.string()}, cache.string(), {}); });
+  EXPECT_EQ(message.rfind(broken.string(), 0), 0u) << message;
+  EXPECT_FALSE(fs::exists(cache));
+
+  // A good file before the bad one: its entry is valid and stays for the next run.
+  message = ErrorOf([&] {
+    LoadTrainingCorpus({good.string(), broken.string()}, cache.string(), {});
+  });
+  EXPECT_EQ(message.rfind(broken.string(), 0), 0u) << message;
+  ASSERT_TRUE(fs::is_directory(cache));
+  EXPECT_EQ(std::distance(fs::directory_iterator(cache), fs::directory_iterator()), 1);
+
+  // A folder that was there before is never removed, even when empty.
+  fs::path existing = folder / "existing.cache";
+  fs::create_directories(existing);
+  ErrorOf([&] { LoadTrainingCorpus({broken.string()}, existing.string(), {}); });
+  EXPECT_TRUE(fs::is_directory(existing));
 }
 
 TEST(TrainingDataReal, CacheKeyFollowsContentAndDamagedEntriesAreRebuilt) {

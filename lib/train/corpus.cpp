@@ -124,17 +124,12 @@ std::vector<std::string> SelectBvhFiles(const std::vector<std::string>& paths,
 
 // ---- Corpus ----
 
-TrainingCorpus LoadTrainingCorpus(const std::vector<std::string>& bvh_files,
-                                  const std::string& cache_dir, const DataOptions& options,
-                                  CorpusLoadStats* stats) {
-  CheckDataOptions(options);
-  const auto started = std::chrono::steady_clock::now();
-  if (bvh_files.empty()) throw Error("no BVH files to load");
-  if (!cache_dir.empty()) {
-    std::error_code error;
-    fs::create_directories(cache_dir, error);
-    if (error) throw Error("cannot create cache folder " + cache_dir + ": " + error.message());
-  }
+namespace {
+
+// LoadTrainingCorpus's work once the cache folder exists.
+TrainingCorpus LoadTakes(const std::vector<std::string>& bvh_files, const std::string& cache_dir,
+                         const DataOptions& options, std::chrono::steady_clock::time_point started,
+                         CorpusLoadStats* stats) {
   const std::string options_key = FeatureOptionsKey(options);
   CorpusLoadStats counts;
   TrainingCorpus corpus;
@@ -211,6 +206,31 @@ TrainingCorpus LoadTrainingCorpus(const std::vector<std::string>& bvh_files,
       std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
   if (stats) *stats = counts;
   return corpus;
+}
+
+}  // namespace
+
+TrainingCorpus LoadTrainingCorpus(const std::vector<std::string>& bvh_files,
+                                  const std::string& cache_dir, const DataOptions& options,
+                                  CorpusLoadStats* stats) {
+  CheckDataOptions(options);
+  const auto started = std::chrono::steady_clock::now();
+  if (bvh_files.empty()) throw Error("no BVH files to load");
+  bool created_cache_dir = false;
+  if (!cache_dir.empty()) {
+    std::error_code error;
+    created_cache_dir = fs::create_directories(cache_dir, error);
+    if (error) throw Error("cannot create cache folder " + cache_dir + ": " + error.message());
+  }
+  try {
+    return LoadTakes(bvh_files, cache_dir, options, started, stats);
+  } catch (...) {
+    // A failed first run leaves no empty M.cache/ behind. A folder holding entries stays: they
+    // are valid features, reused by the next run (fs::remove leaves a non-empty folder alone).
+    std::error_code ignored;
+    if (created_cache_dir) fs::remove(cache_dir, ignored);
+    throw;
+  }
 }
 
 // ---- Split and windows ----
