@@ -124,11 +124,13 @@ int main(int argc, char** argv) {
     // One line whatever user text the message echoes (names, options): newlines escaped. One
     // write, so that no other output (mpirun's notes about another rank) lands inside it.
     std::cerr << "silk " + name + ": error: " + silk::Printable(e.what()) + "\n";
-    silk::QuietInterruptions();
   } catch (...) {
     std::cerr << "silk " << name << ": error: unknown failure\n";
-    silk::QuietInterruptions();
   }
+  // The command failed: its line is printed (here, by the command, or under mpirun by the rank
+  // that failed first). A signal from now on, such as mpirun's SIGTERM to a rank that is
+  // already exiting, must not add a second line.
+  if (status != 0) silk::QuietInterruptions();
   // Programs this command compiled from source are written to the kernel cache by a detached
   // `silk save-kernels`, so that the next command starts without compiling.
   if (name != "save-kernels") {

@@ -6,7 +6,6 @@
 #include "lib/eval/lafan1.h"
 #include "lib/train/distributed.h"
 #include "lib/train/trainer.h"
-#include "lib/util/atomic_file.h"
 #include "lib/util/error.h"
 
 namespace silk::cli {
@@ -134,14 +133,10 @@ int Run(const Args& args) {
   try {
     return RunTrain(args);
   } catch (const OtherRankFailed&) {
-    QuietInterruptions();  // the failing rank printed the error; mpirun may SIGTERM this one
-    return 1;
+    return 1;  // the failing rank printed the error
   } catch (const Error&) {
     // Under mpirun every rank parses the same command line: rank 0 alone says what is wrong.
-    if (!g_training && ProcessGroup::LaunchedRank() > 0) {
-      QuietInterruptions();
-      return 1;
-    }
+    if (!g_training && ProcessGroup::LaunchedRank() > 0) return 1;
     throw;
   }
 }

@@ -128,8 +128,8 @@ namespace {
 
 // LoadTrainingCorpus's work once the cache folder exists.
 TrainingCorpus LoadTakes(const std::vector<std::string>& bvh_files, const std::string& cache_dir,
-                         const DataOptions& options, std::chrono::steady_clock::time_point started,
-                         CorpusLoadStats* stats) {
+                         const DataOptions& options, CorpusLoadStats* stats) {
+  const auto started = std::chrono::steady_clock::now();
   const std::string options_key = FeatureOptionsKey(options);
   CorpusLoadStats counts;
   TrainingCorpus corpus;
@@ -214,7 +214,6 @@ TrainingCorpus LoadTrainingCorpus(const std::vector<std::string>& bvh_files,
                                   const std::string& cache_dir, const DataOptions& options,
                                   CorpusLoadStats* stats) {
   CheckDataOptions(options);
-  const auto started = std::chrono::steady_clock::now();
   if (bvh_files.empty()) throw Error("no BVH files to load");
   bool created_cache_dir = false;
   if (!cache_dir.empty()) {
@@ -223,7 +222,7 @@ TrainingCorpus LoadTrainingCorpus(const std::vector<std::string>& bvh_files,
     if (error) throw Error("cannot create cache folder " + cache_dir + ": " + error.message());
   }
   try {
-    return LoadTakes(bvh_files, cache_dir, options, started, stats);
+    return LoadTakes(bvh_files, cache_dir, options, stats);
   } catch (...) {
     // A failed first run leaves no empty M.cache/ behind. A folder holding entries stays: they
     // are valid features, reused by the next run (fs::remove leaves a non-empty folder alone).
