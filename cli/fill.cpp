@@ -17,7 +17,10 @@
 #include "dataio/ik.h"
 #include "dataio/mirror.h"
 #include "dataio/reconstruct.h"
+#include "dataio/joint_map.h"
+#include "dataio/retarget.h"
 #include "lib/fill/inbetweener.h"
+#include "lib/fill/through_map.h"
 #include "lib/util/atomic_file.h"
 #include "lib/util/error.h"
 #include "lib/util/text.h"
@@ -118,7 +121,10 @@ int Run(const Args& args) {
       "output")("mirror-average", po::value<std::string>()->default_value("auto"),
                 "auto | on | off: also fill every gap mirrored left/right and average the two "
                 "fills (twice the model's work; auto: when the rig is left/right symmetric; a "
-                "gap with --root is filled once)");
+                "gap with --root is filled once)")(
+      "joint-map", po::value<std::string>()->default_value("auto"),
+      "for a clip whose skeleton is not the model's: auto (found by joint names, else the "
+      "hierarchy) or a file of 'rig_joint slot' lines (docs/retargeting.md)");
   po::positional_options_description positional;
   positional.add("input", 1);
   AddGemmOption(options);
@@ -237,49 +243,95 @@ int Run(const Args& args) {
     return control;
   };
 
+  const std::string joint_map_option = vm["joint-map"].as<std::string>();
+  std::string mapping;  // the stderr line of a fill through the joint map
   if (bvh_input) {
     Motion motion = ParseBvh(bytes, source_name);
     // A model compares names through JSON; a feature stream stores them as JSON.
     if (!interp || output_format == Format::kFeat) CheckUtf8Names(motion.skeleton, source_name);
     gaps = ValidateGaps(gaps, motion.frame_count);
-    const std::vector<IkChain> chains =
-        vm.count("ik-chains") ? ParseIkChains(motion.skeleton, vm["ik-chains"].as<std::string>())
-                              : FindIkChains(motion.skeleton, ik_mode);
-    const bool need_rig = !interp || output_format == Format::kFeat || control_wanted;
-    // Poses for a model are computed with the rig it was trained with.
-    const FeatureRig rig = model      ? model->rig()
-                           : need_rig ? DetectFeatureRig(motion)
-                                      : FeatureRig{};
-    if (foot_lock == "auto" && chains.empty())
-      throw Error(
-          "--foot-lock auto pins the feet through the leg IK: it needs --ik legs or "
-          "limbs (or --ik-chains) for BVH input");
-    if (control_wanted) {
-      const PoseMatrix clip_poses = root_option.empty() ? PoseMatrix() : PosesOf(motion, rig);
-      const FillControl control = make_control(motion.skeleton, rig, &clip_poses, gaps);
-      const PoseFiller filler = interp ? InterpolationFiller()
-                                       : ModelFiller(*model, motion.skeleton, rig, mirror_average);
-      FillMotion(&motion, rig, gaps, filler, chains, control);
-    } else if (interp) {
-      InterpolateMotionGaps(&motion, gaps);
+    if (model && !SameJointTree(motion.skeleton, model->skeleton())) {
+      // Another rig: retargeted onto the model's skeleton, filled there, and mapped back.
+      if (!root_option.empty() && root_option != "keep")
+        throw Error("--root " + root_option +
+                    ": a clip of another rig than the model's takes --root keep only");
+      if (vm.count("ik-chains") || vm.count("feet"))
+        throw Error(std::string(vm.count("ik-chains") ? "--ik-chains" : "--feet") +
+                    " names joints of the model's own rig: not with a clip of another rig");
+      if (!(motion.fps() >= kMinFramesPerSecond))
+        throw Error(source_name + ": " + std::to_string(motion.fps()) + " fps is below the " +
+                    std::to_string(static_cast<int>(kMinFramesPerSecond)) +
+                    " fps silk fills at");
+      const JointMap input_map = joint_map_option == "auto"
+                                     ? FindJointMap(motion)
+                                     : ReadJointMapFile(joint_map_option, motion);
+      const RigProfile model_profile = ModelRigProfile(*model);
+      const RigBridge bridge(ProfileOfMotion(motion, input_map), model_profile,
+                             ModelFramesPerSecond(*model));
+      const Skeleton& model_skeleton = model->skeleton();
+      ThroughMapControl control;
+      control.keys = ValidateKeys(keys, gaps);
+      control.root_keep = root_option == "keep";
+      control.foot_lock = foot_lock == "auto";
+      control.contacts = contacts;
+      FillMotionThroughMap(&motion, bridge, model->rig(), gaps,
+                           ModelFiller(*model, model_skeleton, model->rig(), mirror_average),
+                           FindIkChains(model_skeleton, ik_mode), control);
+      mapping = DescribeMapping(input_map, motion.skeleton, model_profile.map, model_skeleton);
+      if (output_format == Format::kBvh) {
+        WriteFileAtomically(output, FormatBvh(motion));
+      } else {
+        FeatureClip clip;
+        clip.header.skeleton = motion.skeleton;
+        clip.header.frame_time = motion.frame_time;
+        clip.header.rig = DetectFeatureRig(motion);
+        clip.poses = PosesOf(motion, clip.header.rig);
+        WriteFileAtomically(output, FormatFeatureStream(clip));
+      }
     } else {
-      FillMotion(&motion, rig, gaps, ModelFiller(*model, motion.skeleton, rig, mirror_average),
-                 chains);
-    }
-    if (output_format == Format::kBvh) {
-      WriteFileAtomically(output, FormatBvh(motion));
-    } else {
-      FeatureClip clip;
-      clip.header.skeleton = motion.skeleton;
-      clip.header.frame_time = motion.frame_time;
-      clip.header.rig = rig;
-      clip.poses = PosesOf(motion, rig);
-      WriteFileAtomically(output, FormatFeatureStream(clip));
+      const std::vector<IkChain> chains =
+          vm.count("ik-chains") ? ParseIkChains(motion.skeleton, vm["ik-chains"].as<std::string>())
+                                : FindIkChains(motion.skeleton, ik_mode);
+      const bool need_rig = !interp || output_format == Format::kFeat || control_wanted;
+      // Poses for a model are computed with the rig it was trained with.
+      const FeatureRig rig = model      ? model->rig()
+                             : need_rig ? DetectFeatureRig(motion)
+                                        : FeatureRig{};
+      if (foot_lock == "auto" && chains.empty())
+        throw Error(
+            "--foot-lock auto pins the feet through the leg IK: it needs --ik legs or "
+            "limbs (or --ik-chains) for BVH input");
+      if (control_wanted) {
+        const PoseMatrix clip_poses = root_option.empty() ? PoseMatrix() : PosesOf(motion, rig);
+        const FillControl control = make_control(motion.skeleton, rig, &clip_poses, gaps);
+        const PoseFiller filler = interp ? InterpolationFiller()
+                                         : ModelFiller(*model, motion.skeleton, rig, mirror_average);
+        FillMotion(&motion, rig, gaps, filler, chains, control);
+      } else if (interp) {
+        InterpolateMotionGaps(&motion, gaps);
+      } else {
+        FillMotion(&motion, rig, gaps, ModelFiller(*model, motion.skeleton, rig, mirror_average),
+                   chains);
+      }
+      if (output_format == Format::kBvh) {
+        WriteFileAtomically(output, FormatBvh(motion));
+      } else {
+        FeatureClip clip;
+        clip.header.skeleton = motion.skeleton;
+        clip.header.frame_time = motion.frame_time;
+        clip.header.rig = rig;
+        clip.poses = PosesOf(motion, rig);
+        WriteFileAtomically(output, FormatFeatureStream(clip));
+      }
     }
   } else {
     FeatureClip clip = ParseFeatureStream(bytes, source_name);
     gaps = ValidateGaps(gaps, static_cast<int>(clip.poses.rows()));
     const Skeleton& skeleton = clip.header.skeleton;
+    if (model && !SameJointTree(skeleton, model->skeleton()))
+      throw Error(source_name +
+                  ": a feature stream of another skeleton than the model's: fill its BVH (silk "
+                  "fill maps a BVH clip of another rig onto the model's) or silk retarget it first");
     const std::vector<IkChain> chains =
         vm.count("ik-chains") ? ParseIkChains(skeleton, vm["ik-chains"].as<std::string>())
                               : FindIkChains(skeleton, ik_mode);
@@ -306,6 +358,7 @@ int Run(const Args& args) {
     extras += std::string(extras.empty() ? "" : "; ") + "root path from " +
               (root_option == "keep" ? std::string("the input") : root_option);
   if (foot_lock == "auto") extras += std::string(extras.empty() ? "" : "; ") + "feet locked";
+  if (!mapping.empty()) std::cerr << "silk fill: " << mapping << "\n";
   std::cerr << "silk fill: " << Summary(gaps, method) << (extras.empty() ? "" : " (" + extras + ")")
             << "\n";
   return 0;

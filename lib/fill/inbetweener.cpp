@@ -30,6 +30,7 @@ Inbetweener::Inbetweener(const std::string& model_path, const std::string& devic
   } catch (const nlohmann::json::exception& e) {
     throw Error(model_path + ": the skeleton lacks joint parents (" + e.what() + ")");
   }
+  skeleton_ = SkeletonOfJson(file_.meta.skeleton, model_path);
   const ModelConfig config = ConfigOf(file_.meta);
   CheckWeightsFit(config, file_.tensors, model_path);  // before anything is allocated
   rt_ = std::make_unique<cl::Runtime>(device);

@@ -41,6 +41,10 @@ class Inbetweener {
 
   const ModelFile& model_file() const { return file_; }
   const std::string& path() const { return path_; }
+  // The skeleton the model was trained on, its input statistics and its data options.
+  const Skeleton& skeleton() const { return skeleton_; }
+  const Normalisation& normalisation() const { return norm_; }
+  const DataOptions& data_options() const { return options_; }
   // The rig the model was trained with (pelvis and forward axis), to compute input features.
   FeatureRig rig() const { return rig_; }
   // Whether the model has the known-mask inputs (keys inside a gap, a given root path).
@@ -67,6 +71,7 @@ class Inbetweener {
  private:
   std::string path_;
   ModelFile file_;
+  Skeleton skeleton_;
   Normalisation norm_;
   DataOptions options_;
   FeatureRig rig_;
