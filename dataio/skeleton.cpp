@@ -159,4 +159,12 @@ bool Skeleton::operator==(const Skeleton& other) const {
   return true;
 }
 
+bool SameJointTree(const Skeleton& a, const Skeleton& b) {
+  if (a.joint_count() != b.joint_count()) return false;
+  for (int j = 0; j < a.joint_count(); ++j)
+    if (a.joints[j].name != b.joints[j].name || a.joints[j].parent != b.joints[j].parent)
+      return false;
+  return true;
+}
+
 }  // namespace silk

@@ -44,6 +44,10 @@ struct Skeleton {
   bool operator==(const Skeleton& other) const;  // same hierarchy, channels and offsets
 };
 
+// Whether two skeletons have the same joints by name, in the same order, with the same parents
+// (what a model compares: offsets and channels may differ).
+bool SameJointTree(const Skeleton& a, const Skeleton& b);
+
 // A BVH clip: skeleton plus the raw channel values (degrees and file units), frame-major.
 struct Motion {
   Skeleton skeleton;

@@ -137,6 +137,18 @@ nlohmann::json SkeletonJson(const Skeleton& skeleton) {
   return nlohmann::json::parse(FeatureStreamHeaderJson(header))["skeleton"];
 }
 
+Skeleton SkeletonOfJson(const nlohmann::json& skeleton, const std::string& source_name) {
+  // A feature stream header holds the skeleton in the same form: its reader checks it.
+  FeatureStreamHeader header;
+  Joint joint;
+  joint.name = "root";
+  joint.channels.push_back(Channel{true, 0});
+  header.skeleton.joints.push_back(joint);
+  nlohmann::json text = nlohmann::json::parse(FeatureStreamHeaderJson(header));
+  text["skeleton"] = skeleton;
+  return FeatureStreamHeaderOfJson(text.dump(), source_name).skeleton;
+}
+
 nlohmann::json FeatureLayoutJson(const Skeleton& skeleton, const FeatureRig& rig,
                                  const DataOptions& options) {
   const int joints = skeleton.joint_count();

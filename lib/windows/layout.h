@@ -44,7 +44,7 @@ struct DataOptions {
   // 10 + max_missing + 2 frames. Not part of the feature layout: a model trained with any value
   // fills gaps of any length.
   int max_missing = kMaxMissing;
-  // Known-mask inputs (issue 18, docs/training-data.md "Known rows"): kKnownMaskColumns more
+  // Known-mask inputs (docs/training-data.md "Known rows"): kKnownMaskColumns more
   // input columns per frame that flag which channel groups of the row are given (root
   // trajectory, the rest of the pose, the velocity), so that keys inside a gap and a given root
   // path can be fed to the model. Recorded in the feature layout as "known_mask": true (absent
@@ -100,6 +100,8 @@ int OutputFeatureCount(int joints, const DataOptions& options);
 // "end_site"}...]}.
 // The same JSON as the "skeleton" of a feature stream header (dataio/feature_stream.h).
 nlohmann::json SkeletonJson(const Skeleton& skeleton);
+// The inverse (a model file's skeleton); throws silk::Error naming `source_name` if malformed.
+Skeleton SkeletonOfJson(const nlohmann::json& skeleton, const std::string& source_name);
 // The feature layout for the model file: pelvis (index and name), forward axis, pose space,
 // velocity mode, fill, keypos, d_in, d_out. `silk fill` builds the same from its input to
 // compare (CheckCompatible).
