@@ -114,7 +114,8 @@ int main(int argc, char** argv) {
     return 2;
   }
   silk::cli::Args args(argv + 2, argv + argc);
-  // SIGINT/SIGTERM/SIGHUP: temporaries removed, one error line, exit 128 + signal (issue 15).
+  // SIGINT/SIGTERM/SIGHUP: temporaries removed, one error line, exit 128 + signal
+  // (docs/reliability.md).
   silk::InstallTemporaryCleanup("silk " + name);
   int status = 1;
   try {

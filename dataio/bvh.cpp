@@ -534,7 +534,8 @@ Motion ReadBvhFile(const std::string& path) {
 
 std::string FormatBvh(const Motion& motion) {
   const Skeleton& skeleton = motion.skeleton;
-  // Only what the reader accepts: names, channels, depth, offsets (D1, D2 of issue 15).
+  // Only what the reader accepts (names, channels, depth, offsets), so silk reads back what it
+  // writes.
   ValidateSkeleton(skeleton, "BVH writer");
   const int joint_count = skeleton.joint_count();
   const int channel_count = skeleton.channel_count();

@@ -153,7 +153,7 @@ FeatureStreamHeader FeatureStreamHeaderOfJson(const std::string& text,
       }
       header.skeleton.joints.push_back(joint);
     }
-    // The BVH reader's rules: a stream's skeleton must survive feat2bvh (issue 15, D1/D2).
+    // The BVH reader's rules: a stream's skeleton must survive feat2bvh.
     ValidateSkeleton(header.skeleton, where);
     const int count = header.skeleton.joint_count();
     const json& rig = j.at("rig");
@@ -195,7 +195,7 @@ FeatureStreamWriter::FeatureStreamWriter(std::ostream& out, const FeatureStreamH
 void FeatureStreamWriter::WriteFrame(const double* pose) {
   buffer_.clear();
   for (int i = 0; i < pose_size_; ++i) {
-    // float32 would turn a larger value into inf, which no reader accepts (issue 15, D3).
+    // float32 would turn a larger value into inf, which no reader accepts.
     if (!FitsFloat32(pose[i])) {
       throw Error("feature stream frame " + std::to_string(frames_written_) + " value " +
                   std::to_string(i) + " (" + std::to_string(pose[i]) +

@@ -1,8 +1,8 @@
 #pragma once
 
-// Left/right mirroring of root-space poses (issue 14, `silk train --mirror`): the motion
-// reflected across a vertical plane, each left joint taking its right partner's place. The
-// mirrored motion is a motion of the same skeleton, so only skeletons whose left and right
+// Left/right mirroring of root-space poses (`silk train --mirror`, fill's mirror average): the
+// motion reflected across a vertical plane, each left joint taking its right partner's place.
+// The mirrored motion is a motion of the same skeleton, so only skeletons whose left and right
 // sides are mirror images in the rest pose (LaFAN1's) can be mirrored. See docs/training.md,
 // "Mirroring".
 

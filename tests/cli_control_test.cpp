@@ -1,4 +1,4 @@
-// Animator control (issue 18) end to end: silk fill --key keeps the keys bit for bit (feature
+// Animator control end to end: silk fill --key keeps the keys bit for bit (feature
 // streams and BVH), --root keep gives the input's trajectory, bad requests are one line and no
 // file, a tiny model trained with --extra-keys / --known-root takes both, silk eval scores
 // --keys mid and --root keep with the foot-skate column, silk draw marks the keys red.
@@ -89,7 +89,8 @@ TEST(CliControl, RootKeepFollowsTheInputTrajectory) {
     for (int c = 0; c < 4; ++c) EXPECT_EQ(out.poses(f, c), in.poses(f, c)) << f;
 }
 
-// A tiny model without the known-mask inputs (every model file before issue 18).
+// A tiny model without the known-mask inputs (as any model trained without --extra-keys or
+// --known-root).
 std::string TrainModelWithoutMask() {
   const std::string model = kTmp + "without_mask.safetensors";
   for (const char* suffix : {"", ".resume", ".log.csv"}) fs::remove(model + suffix);

@@ -198,8 +198,8 @@ TEST_F(CliDataio, BadInputFailsCleanly) {
   ExpectCleanFailure(kSilk + " info " + (bad / "cut.feat").string(), out);
 }
 
-// Issue 19: our straight-limb clips (tests/data/README.md) through the real pipe with the
-// default IK: within the 1e-3 cm (the exact two-bone solve moved them by up to 0.011 cm).
+// Our straight-limb clips (tests/data/README.md) through the real pipe with the default IK:
+// within 1e-3 cm (an exact two-bone solve would move them by up to 0.011 cm).
 TEST(CliStraightLimbs, RoundTripThroughPipesWithDefaultIk) {
   fs::create_directories(kTmp);
   for (const std::string name : {"cmu-like-tpose.bvh", "straight-leg-walk.bvh"}) {

@@ -57,7 +57,7 @@ TEST(CliEval, JsonHasTheProtocolAndBothBaselines) {
       EXPECT_NEAR(methods[0].at(metric)[k].get<double>(), 0.0, 1e-9) << metric;
     }
   }
-  // Foot skate (issue 18): the ground truth's feet barely move while planted; both baselines
+  // Foot skate: the ground truth's feet barely move while planted; both baselines
   // slide more.
   EXPECT_EQ(j.at("feet"), (std::vector<std::string>{"LeftFoot", "RightFoot"}));
   for (int k = 0; k < 4; ++k) {

@@ -1,7 +1,8 @@
-// The defects of issue 15 end to end through the silk executable: every bad input ends in one
-// error line, a non-zero exit, no crash and no output file; signals leave no temporaries;
-// outputs that are FIFOs, devices or symlinks stay what they are; two trainings of one output
-// do not run at once. Run with SILK_UNDER_TEST=/path/to/an/older/silk to see them fail there.
+// Reliability (docs/reliability.md) end to end through the silk executable: every bad input
+// ends in one error line, a non-zero exit, no crash and no output file; signals leave no
+// temporaries; outputs that are FIFOs, devices or symlinks stay what they are; two trainings of
+// one output do not run at once. Run with SILK_UNDER_TEST=/path/to/an/older/silk to see them
+// fail there.
 
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -81,7 +82,7 @@ std::pair<json, std::string> ExampleStream() {
   return {json::parse(bytes.substr(16, length)), bytes.substr(16 + length)};
 }
 
-TEST(CliReliability, Feat2bvhOnAHundredThousandJointChainFailsCleanly) {  // D1
+TEST(CliReliability, Feat2bvhOnAHundredThousandJointChainFailsCleanly) {
   const fs::path dir = Fresh("deep");
   json header = ExampleStream().first;
   json joints = json::array();
@@ -109,7 +110,7 @@ TEST(CliReliability, Feat2bvhOnAHundredThousandJointChainFailsCleanly) {  // D1
                      "joint 513 'j513': the hierarchy is deeper than 512 joints", dir / "deep.bvh");
 }
 
-TEST(CliReliability, StreamSkeletonsTheBvhReaderRefusesAreRefused) {  // D2
+TEST(CliReliability, StreamSkeletonsTheBvhReaderRefusesAreRefused) {
   const fs::path dir = Fresh("skeleton");
   const auto [header, frames] = ExampleStream();
   struct Case {
@@ -151,7 +152,7 @@ TEST(CliReliability, StreamSkeletonsTheBvhReaderRefusesAreRefused) {  // D2
   }
 }
 
-TEST(CliReliability, ValuesBeyondFloat32AreRefusedAtTheSource) {  // D3
+TEST(CliReliability, ValuesBeyondFloat32AreRefusedAtTheSource) {
   const fs::path dir = Fresh("float32");
   std::string text = ReadWholeFile(kExample);
   const size_t motion = text.find("Frame Time:");
@@ -173,7 +174,7 @@ TEST(CliReliability, ValuesBeyondFloat32AreRefusedAtTheSource) {  // D3
       "beyond float32", dir / "huge.feat");
 }
 
-TEST(CliReliability, OutputsThatAreNotRegularFilesStayWhatTheyAre) {  // D4
+TEST(CliReliability, OutputsThatAreNotRegularFilesStayWhatTheyAre) {
   const fs::path dir = Fresh("special");
   // A FIFO: written in place (a reader gets the whole stream).
   const fs::path fifo = dir / "out.fifo";
@@ -217,7 +218,7 @@ fs::path LongStream(const fs::path& dir) {
   return path;
 }
 
-TEST(CliReliability, SignalsDuringTheWriteLeaveNoTemporary) {  // D5
+TEST(CliReliability, SignalsDuringTheWriteLeaveNoTemporary) {
   const fs::path dir = Fresh("signal");
   const fs::path in = LongStream(dir);
   const fs::path out = dir / "out.bvh";
@@ -263,7 +264,7 @@ const std::vector<std::string> kTinyTraining = {
     "4",     "--steps", "1",      "--warmup", "1",    "--validation-windows",
     "0"};
 
-TEST(CliReliability, SigintBeforeTheTrainingLoopSaysSoAndStaleTemporariesAreSwept) {  // D5
+TEST(CliReliability, SigintBeforeTheTrainingLoopSaysSoAndStaleTemporariesAreSwept) {
   const fs::path dir = Fresh("train_signal");
   const fs::path model = dir / "m.safetensors";
   // What a kill -9 during a checkpoint of an earlier run left.
@@ -291,7 +292,7 @@ TEST(CliReliability, SigintBeforeTheTrainingLoopSaysSoAndStaleTemporariesAreSwep
   ExpectNoTemporaries(dir);
 }
 
-TEST(CliReliability, TwoTrainingsOfOneOutputDoNotRunAtOnce) {  // D6
+TEST(CliReliability, TwoTrainingsOfOneOutputDoNotRunAtOnce) {
   const fs::path dir = Fresh("train_lock");
   const fs::path model = dir / "m.safetensors";
   const OutputLock held(model.string());  // as a first `silk train -o m.safetensors` holds it
@@ -305,7 +306,7 @@ TEST(CliReliability, TwoTrainingsOfOneOutputDoNotRunAtOnce) {  // D6
   EXPECT_FALSE(fs::exists(model.string() + ".log.csv"));
 }
 
-TEST(CliReliability, ErrorLinesEscapeNewlinesInUserText) {  // D7
+TEST(CliReliability, ErrorLinesEscapeNewlinesInUserText) {
   const fs::path dir = Fresh("newline");
   const fs::path feat = dir / "example.feat";
   ASSERT_EQ(Bash("\"$SILK\" bvh2feat " + kExample + " -o " + feat.string()).exit_code, 0);
@@ -317,7 +318,7 @@ TEST(CliReliability, ErrorLinesEscapeNewlinesInUserText) {  // D7
   ExpectCleanFailure(r, "'+\\nX'", dir / "y.feat");
 }
 
-TEST(CliReliability, ModelWithImplausibleLayerCountFailsBeforeAllocating) {  // D8
+TEST(CliReliability, ModelWithImplausibleLayerCountFailsBeforeAllocating) {
   const fs::path dir = Fresh("layers");
   ModelFile model = LoadModelFile(kModel);
   model.meta.config.layers = 1000000;

@@ -1,4 +1,4 @@
-// Animator control (issue 18) on real LaFAN1 data: foot contacts of a walk, foot lock lowering
+// Animator control on real LaFAN1 data: foot contacts of a walk, foot lock lowering
 // the foot skate of a fill, and fine-tunes (--init-from) that start from exactly the function of
 // a model without the known-mask inputs, or of the shipped model, and then train with keys and
 // root paths.
@@ -122,7 +122,7 @@ TEST(ControlFootLock, LowersTheSkateOfTheShippedModelOnAWalk) {
   for (int f = 0; f <= 20; ++f) EXPECT_EQ(locked.row(f), truth.row(f));
 }
 
-// A tiny LaFAN1 model without the known-mask inputs, as every model file before issue 18 was,
+// A tiny LaFAN1 model without the known-mask inputs, as any model trained without control is,
 // trained for 3 steps into kTmp + name; returns its options.
 TrainOptions TrainModelWithoutMask(const std::string& name = "without_mask.safetensors") {
   fs::create_directories(kTmp);

@@ -127,8 +127,8 @@ TEST(RoundTrip, IkFindsBothLegsAndArmsOnTheRealSkeletons) {
   }
 }
 
-// Straight limbs (issue 19): the analytic two-bone solve is singular at full extension, where
-// float32 noise in the stream moved knees by up to 0.01 cm before the IK had a tolerance.
+// Straight limbs: the analytic two-bone solve is singular at full extension, where
+// float32 noise in the stream would move knees by up to 0.01 cm without the IK's tolerance.
 
 // The frames `frames` of `m` with the mid joint of every arm and leg chain straightened (its
 // rotation channels 0: thigh and shin, upper arm and forearm lie along one local axis in both

@@ -1,4 +1,4 @@
-// Animator control (issue 18) without OpenCL: --key parsing and validation, the known-mask
+// Animator control without OpenCL: --key parsing and validation, the known-mask
 // input rows, keys and a given root path through FillPoses, AlignedRootPath, foot contacts and
 // LockFeet on synthetic poses, the --keys mid key index.
 

@@ -1,9 +1,8 @@
-// The defects of issue 15 that the library shows without OpenCL or the CLI: skeletons the BVH
-// reader refuses are refused by the feature-stream reader and both writers too (D1, D2),
-// values beyond float32 are refused where they enter (D3), outputs that are not regular files
-// (D4), stale temporaries (D5), the output lock (D6), one-line messages (D7), model sizes
-// checked against the tensors (D8), zero-element tensors (D9, a UBSan finding: run it in the
-// sanitizer build), invalid UTF-8 names.
+// Reliability (docs/reliability.md) in the library, without OpenCL or the CLI: skeletons the
+// BVH reader refuses are refused by the feature-stream reader and both writers too, values
+// beyond float32 are refused where they enter, outputs that are not regular files, stale
+// temporaries, the output lock, one-line messages, model sizes checked against the tensors,
+// zero-element tensors (a UBSan check: run it in the sanitizer build), invalid UTF-8 names.
 
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -64,7 +63,7 @@ std::string ReadEditedHeader(const std::function<void(nlohmann::json&)>& edit) {
   return ErrorOf([&] { FeatureStreamHeaderOfJson(j.dump(), "edited.feat"); });
 }
 
-TEST(SkeletonRules, StreamReaderRefusesWhatTheBvhReaderRefuses) {  // D2
+TEST(SkeletonRules, StreamReaderRefusesWhatTheBvhReaderRefuses) {
   using nlohmann::json;
   auto name = [](const char* n) {
     return [n](json& j) { j["skeleton"]["joints"][1]["name"] = n; };
@@ -110,7 +109,7 @@ FeatureStreamHeader ChainHeader(int joints) {
   return h;
 }
 
-TEST(SkeletonRules, DeepChainsAreRefusedByStreamReaderAndBothWriters) {  // D1
+TEST(SkeletonRules, DeepChainsAreRefusedByStreamReaderAndBothWriters) {
   // 513 levels (depth 512) is the BVH reader's limit and is fine everywhere.
   EXPECT_NO_THROW(ValidateSkeleton(ChainHeader(kMaxSkeletonDepth + 1).skeleton, "chain"));
   const FeatureStreamHeader deep = ChainHeader(100000);
@@ -134,7 +133,7 @@ TEST(SkeletonRules, DeepChainsAreRefusedByStreamReaderAndBothWriters) {  // D1
             std::string::npos);
 }
 
-TEST(Float32Range, BvhReaderAndBothWritersRefuseValuesBeyondIt) {  // D3
+TEST(Float32Range, BvhReaderAndBothWritersRefuseValuesBeyondIt) {
   const std::string bvh =
       "HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 1 Xrotation\n}\nMOTION\nFrames: 1\n"
       "Frame Time: 0.1\nVALUE\n";
@@ -173,7 +172,7 @@ TEST(Float32Range, BvhReaderAndBothWritersRefuseValuesBeyondIt) {  // D3
             "BVH writer: frame 0 channel 0 is not finite or beyond float32");
 }
 
-TEST(Messages, PrintableKeepsOneLineAndValidUtf8) {  // D7
+TEST(Messages, PrintableKeepsOneLineAndValidUtf8) {
   EXPECT_EQ(Printable("a\nb\r\tc\x01\x7f"), "a\\nb\\r\\tc\\x01\\x7F");
   EXPECT_EQ(Printable("caf\xC3\xA9 \xE2\x82\xAC"), "caf\xC3\xA9 \xE2\x82\xAC");  // é €
   EXPECT_EQ(Printable("L\xFFLeg \xC3"), "L\\xFFLeg \\xC3");
@@ -199,7 +198,7 @@ TEST(Messages, InvalidUtf8NameNamesTheFileAndTheJoint) {
             std::string::npos);
 }
 
-TEST(AtomicWrite, SymlinkStaysASymlinkAndItsTargetIsReplaced) {  // D4
+TEST(AtomicWrite, SymlinkStaysASymlinkAndItsTargetIsReplaced) {
   const fs::path dir = FreshDir("symlink");
   WriteFileAtomically((dir / "target.txt").string(), "old");
   fs::create_symlink("target.txt", dir / "link.txt");
@@ -224,7 +223,7 @@ TEST(AtomicWrite, SymlinkStaysASymlinkAndItsTargetIsReplaced) {  // D4
     EXPECT_NE(entry.path().extension(), ".tmp") << entry.path();
 }
 
-TEST(AtomicWrite, FifoIsWrittenInPlace) {  // D4
+TEST(AtomicWrite, FifoIsWrittenInPlace) {
   const fs::path dir = FreshDir("fifo");
   const fs::path fifo = dir / "out.fifo";
   ASSERT_EQ(::mkfifo(fifo.c_str(), 0644), 0);
@@ -273,7 +272,7 @@ TEST(Interruption, SignalPrintsOneLineUnlessTheErrorWasAlreadyPrinted) {
   }
 }
 
-TEST(AtomicWrite, CharacterDeviceIsWrittenInPlaceAndEnospcReported) {  // D4
+TEST(AtomicWrite, CharacterDeviceIsWrittenInPlaceAndEnospcReported) {
   const fs::path dir = FreshDir("device");
   const fs::path full = dir / "full", null = dir / "null";
   if (::mknod(full.c_str(), S_IFCHR | 0666, makedev(1, 7)) != 0 ||
@@ -299,7 +298,7 @@ pid_t DeadPid() {
   return child;
 }
 
-TEST(AtomicWrite, StaleTemporariesOfDeadProcessesAreSwept) {  // D5
+TEST(AtomicWrite, StaleTemporariesOfDeadProcessesAreSwept) {
   const fs::path dir = FreshDir("sweep");
   const std::string dead = std::to_string(DeadPid());
   const std::string alive = std::to_string(::getpid());
@@ -322,7 +321,7 @@ TEST(AtomicWrite, StaleTemporariesOfDeadProcessesAreSwept) {  // D5
   EXPECT_TRUE(fs::exists(dir / "notes.txt"));
 }
 
-TEST(OutputLock, SecondHolderIsRefusedUntilTheFirstReleases) {  // D6
+TEST(OutputLock, SecondHolderIsRefusedUntilTheFirstReleases) {
   const fs::path dir = FreshDir("lock");
   const std::string model = (dir / "m.safetensors").string();
   {
@@ -349,7 +348,7 @@ TEST(OutputLock, SecondHolderIsRefusedUntilTheFirstReleases) {  // D6
   EXPECT_NO_THROW(OutputLock again(model));
 }
 
-TEST(ModelFile, ZeroElementTensorsRoundTripWithoutNullPointers) {  // D9 (UBSan)
+TEST(ModelFile, ZeroElementTensorsRoundTripWithoutNullPointers) {  // run under UBSan
   const fs::path dir = FreshDir("empty_tensor");
   TensorFile file;
   file.format = "silk-test";
@@ -364,7 +363,7 @@ TEST(ModelFile, ZeroElementTensorsRoundTripWithoutNullPointers) {  // D9 (UBSan)
   EXPECT_EQ(back.tensors.at("empty").shape, (std::vector<int64_t>{0, 4}));
 }
 
-TEST(ModelFile, SizesAreCheckedAgainstTheTensorsBeforeAllocating) {  // D8
+TEST(ModelFile, SizesAreCheckedAgainstTheTensorsBeforeAllocating) {
   ModelConfig config = ModelConfig::Preset("tiny", 5, 3);
   std::map<std::string, HostTensor> tensors;
   auto add = [&](const std::string& name, std::vector<int64_t> shape) {

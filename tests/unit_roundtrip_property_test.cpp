@@ -1,7 +1,8 @@
-// The round-trip property of issue 15 over mutated inputs: whatever silk's writers produce from
-// an input its readers accepted, its readers accept again. Each stage (the library calls behind
-// bvh2feat, fill --interp and feat2bvh) may refuse with a silk::Error, but a writer that
-// succeeds must have written something that reads back (the same skeleton, the same frames).
+// The round-trip property (docs/reliability.md) over mutated inputs: whatever silk's writers
+// produce from an input its readers accepted, its readers accept again. Each stage (the library
+// calls behind bvh2feat, fill --interp and feat2bvh) may refuse with a silk::Error, but a
+// writer that succeeds must have written something that reads back (the same skeleton, the
+// same frames).
 // Mutants: a small BVH with extreme numbers, odd names, channel lists and depths, and feature
 // streams whose JSON header is edited (names, channels, parents, offsets) and whose frames hold
 // values at the float32 limits.

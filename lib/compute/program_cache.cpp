@@ -197,8 +197,8 @@ void SpawnBinaryCacheWriter(const std::string& executable) {
   std::vector<char*> argv;
   for (std::string& a : args) argv.push_back(a.data());
   argv.push_back(nullptr);
-  // Detached (its own session), at idle priority, with stdin/stdout/stderr on /dev/null so that
-  // a pipe the parent writes to is closed when the parent exits.
+  // Detached (setsid: no controlling terminal), at idle priority, with stdin/stdout/stderr on
+  // /dev/null so that a pipe the parent writes to is closed when the parent exits.
   posix_spawn_file_actions_t actions;
   posix_spawnattr_t attributes;
   posix_spawn_file_actions_init(&actions);

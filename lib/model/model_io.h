@@ -24,7 +24,7 @@ Normalisation NormalisationOf(const ModelFile& file);
 // needs as far as its sizes go: `layers` layers (no more, no fewer), inp.weight {d_model,
 // d_in}, layers.0.f1.weight {d_ff, d_model}, out.weight {d_out, d_model}. Cheap: run it
 // before allocating a model, so that a file whose metadata lies (layers=1000000) fails at once
-// instead of allocating gigabytes (issue 15, D8). ImportWeights checks every shape later.
+// instead of allocating gigabytes. ImportWeights checks every shape later.
 void CheckWeightsFit(const ModelConfig& config, const std::map<std::string, HostTensor>& tensors,
                      const std::string& where);
 // The data options recorded in the feature layout (pose space, velocity, fill, keypos, offset);

@@ -126,7 +126,7 @@ struct Batch {
   std::vector<float> inputs;
   std::vector<float> outputs;  // (batch, frames, d_out) row-major, normalised, every frame
 };
-// What is given inside the gap of one training window (issue 18, --extra-keys/--known-root):
+// What is given inside the gap of one training window (--extra-keys/--known-root):
 // `keys` = missing-frame indices 0..missing-1 (window frame kContextFrames + m) whose pose is
 // an input (RowKnown::kKey), `root` = the trajectory of every other missing frame is an input
 // (RowKnown::kRootOnly). Needs options.known_mask.
@@ -148,7 +148,7 @@ std::vector<WindowControl> DrawWindowControls(uint64_t seed, int64_t step, int c
                                               double extra_keys, double known_root);
 // How a training step draws its gap length M in kMinMissing..max_missing (--gap-draw): uniform
 // (the design's), or inverse: with probability proportional to 1/M, so short gaps come more
-// often (docs/training.md, "Session 12").
+// often (docs/training.md, "Gap lengths").
 enum class GapDraw { kUniform, kInverse };
 GapDraw ParseGapDraw(const std::string& text);  // uniform | inverse; throws silk::Error
 const char* GapDrawName(GapDraw draw);

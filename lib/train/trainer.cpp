@@ -236,8 +236,8 @@ class TrainingRun {
   int window_length_ = 0;
   std::vector<WindowRef> train_windows_, validation_windows_;
   int joints_ = 0;
-  // The run's data options: o_.data_options with known_mask on for animator control (issue 18)
-  // or when the --init-from model has it.
+  // The run's data options: o_.data_options with known_mask on for animator control
+  // (--extra-keys, --known-root) or when the --init-from model has it.
   DataOptions data_options_;
   bool mirror_ = false;                         // the training takes are also used mirrored
   GapDraw gap_draw_ = GapDraw::kUniform;        // --gap-draw, or the resumed checkpoint's
@@ -298,11 +298,12 @@ void TrainingRun::SetUp() {
   if (control_) data_options_.known_mask = true;
   // Read before anything is written, so that a bad file is one error line and no output.
   if (!o_.init_from.empty()) init_ = LoadModelFile(o_.init_from);
-  // One run per output at a time (issue 15, D6): held until Train returns, by rank 0, the one
-  // process of a job that writes the output (the other ranks would find it taken).
+  // One run per output at a time, so that two runs never mix one model, resume file and log:
+  // held until Train returns, by rank 0, the one process of a job that writes the output (the
+  // other ranks would find it taken).
   if (lead_) {
     lock_.emplace(o_.out);
-    // Temporaries a kill -9 left next to the model and in the cache (D5).
+    // Temporaries a kill -9 left next to the model and in the cache.
     const fs::path parent = fs::path(o_.out).parent_path();
     SweepStaleTemporaries(parent.empty() ? "." : parent.string());
     SweepStaleTemporaries(CachePathOf(o_.out));
@@ -430,8 +431,8 @@ void TrainingRun::LoadData() {
   if (mirror_) training_options_["mirror"] = true;
   if (o_.lr_cooldown > 0) training_options_["lr_cooldown"] = o_.lr_cooldown;
   // --gap-draw as given; without it a new run draws inverse (measured to help, docs/training.md
-  // "Session 12") and a resumed one as its checkpoint did (one from before the option drew
-  // uniformly).
+  // "Measured decisions") and a resumed one as its checkpoint did (a checkpoint without the key
+  // drew uniformly).
   if (o_.resume) {
     const GapDraw resumed =
         ParseGapDraw(checkpoint_->resume.state.value("gap_draw", std::string("uniform")));

@@ -55,19 +55,19 @@ struct TrainOptions {
   // step) (lib/train/checkpoint.h), e.g. for silk average; resume files are not kept.
   bool keep_checkpoints = false;
   bool quiet = false;  // no progress line (tests)
-  // Animator control (issue 18, docs/training.md "Fine-tuning for keys and a root path"): the
+  // Animator control (docs/training.md "Fine-tuning for keys and a root path"): the
   // probability per window of 1-3 known frames inside the gap, and of a known root path. Either
   // above 0 turns data_options.known_mask on.
   double extra_keys = 0;
   double known_root = 0;
-  // --mirror (issue 14, docs/training.md "Mirroring"): every training take is also used
-  // mirrored left/right (dataio/mirror.h); the validation takes are not. kAuto, the default
-  // since it measurably helped (session 11): on when the rig is left/right symmetric, else off
+  // --mirror (docs/training.md "Mirroring"): every training take is also used mirrored
+  // left/right (dataio/mirror.h); the validation takes are not. kAuto, the default because it
+  // measurably lowers the validation error: on when the rig is left/right symmetric, else off
   // with a line on stderr; a resumed run keeps its checkpoint's setting.
   MirrorMode mirror = MirrorMode::kAuto;
   // --gap-draw: how each step draws its gap length (lib/train/corpus.h). nullopt: a new run
-  // draws inverse (since session 12, where it measurably helped at short gaps; uniform is the
-  // design's), a resumed one as its checkpoint did.
+  // draws inverse (it measurably helps at short gaps; uniform is the design's), a resumed one
+  // as its checkpoint did.
   std::optional<GapDraw> gap_draw;
   // --dropout P (docs/training.md, "Dropout"): each sublayer's output is dropped with
   // probability P in training (lib/compute/dropout.h; validation and fill never drop).

@@ -8,7 +8,7 @@ namespace silk {
 // the data goes to a temporary file "PATH.PID.XXXXXX.tmp" in the same folder, is flushed with
 // fsync, then renamed. Throws silk::Error on failure and leaves no temporary behind (also on
 // SIGINT/SIGTERM/SIGHUP once InstallTemporaryCleanup ran; a kill -9 leaves one that the next
-// write of the same path sweeps). path "-" writes to stdout. Special cases (issue 15, D4):
+// write of the same path sweeps). path "-" writes to stdout. Special cases:
 // - a symlink stays a symlink: the file it points to is replaced (links followed up to 40);
 // - anything that is not a regular file or a directory (a character device, a FIFO, a socket)
 //   is written in place, without a temporary, and write errors (ENOSPC) are reported;
@@ -37,7 +37,7 @@ void QuietInterruptions();
 
 // An exclusive lock on "PATH.lock" (flock, released when the object dies or the process
 // exits, even by kill -9), so that two processes do not write the same outputs at once.
-// Throws silk::Error naming the lock file if another process holds it (D6).
+// Throws silk::Error naming the lock file if another process holds it.
 class OutputLock {
  public:
   explicit OutputLock(const std::string& path);
