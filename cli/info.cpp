@@ -10,6 +10,7 @@
 #include "dataio/bvh.h"
 #include "dataio/feature_stream.h"
 #include "dataio/features.h"
+#include "dataio/joint_map.h"
 #include "lib/model/model_file.h"
 #include "lib/util/atomic_file.h"
 #include "lib/util/error.h"
@@ -50,7 +51,62 @@ struct Summary {
   bool has_rig = false;
   FeatureRig rig;
   std::string rig_error;  // why a BVH's rig could not be detected
+  bool has_joint_map = false;  // --joint-map given
+  JointMap joint_map;
 };
+
+// The skeleton's joint map: FindJointMap for "auto", else the map file (its errors name it).
+JointMap JointMapOf(const std::string& option, const std::string& source, const Motion& motion) {
+  if (option != "auto") return ReadJointMapFile(option, motion);
+  try {
+    return FindJointMap(motion);
+  } catch (const Error& e) {
+    throw Error(source + ": " + e.what());
+  }
+}
+
+std::string JointNameOrDash(const Skeleton& skeleton, int joint) {
+  return joint < 0 ? std::string("-") : skeleton.joints[joint].name;
+}
+
+void PrintJointMap(const Summary& s, std::ostringstream& out) {
+  const JointMap& map = s.joint_map;
+  const std::vector<int> unmapped = map.unmapped(s.skeleton);
+  out << "  joint map: " << map.found_by << "; " << s.skeleton.joint_count() - unmapped.size()
+      << " of " << s.skeleton.joint_count() << " joints mapped, spine " << map.spine_count()
+      << ", neck " << map.neck_count() << "\n";
+  for (int slot = 0; slot < kSlotCount; ++slot) {
+    char line[512];
+    std::snprintf(line, sizeof(line), "    %-12s %-28s %s\n", SlotName(slot),
+                  JointNameOrDash(s.skeleton, map.joint[slot]).c_str(),
+                  map.joint[slot] < 0 ? (IsRequiredSlot(slot) ? "(required)" : "")
+                                      : map.slot_found_by[slot].c_str());
+    out << line;
+  }
+  out << "  unmapped joints (" << unmapped.size() << "):";
+  if (unmapped.empty()) out << " none";
+  for (int j : unmapped) out << " " << s.skeleton.joints[j].name;
+  out << "\n";
+}
+
+json JsonOfJointMap(const Summary& s) {
+  const JointMap& map = s.joint_map;
+  json slots = json::object();
+  for (int slot = 0; slot < kSlotCount; ++slot) {
+    const int joint = map.joint[slot];
+    slots[SlotName(slot)] = joint < 0 ? json(nullptr)
+                                      : json{{"joint", s.skeleton.joints[joint].name},
+                                             {"index", joint},
+                                             {"found_by", map.slot_found_by[slot]}};
+  }
+  json unmapped = json::array();
+  for (int j : map.unmapped(s.skeleton)) unmapped.push_back(s.skeleton.joints[j].name);
+  return {{"found_by", map.found_by},
+          {"spine_count", map.spine_count()},
+          {"neck_count", map.neck_count()},
+          {"slots", slots},
+          {"unmapped", unmapped}};
+}
 
 void PrintText(const std::string& path, const Summary& s) {
   const int joints = s.skeleton.joint_count();
@@ -81,6 +137,7 @@ void PrintText(const std::string& path, const Summary& s) {
                   joint.end_site ? (" / " + Triple(*joint.end_site)).c_str() : "");
     out << line;
   }
+  if (s.has_joint_map) PrintJointMap(s, out);
   std::cout << out.str();
 }
 
@@ -124,6 +181,7 @@ void PrintJson(const std::string& path, const Summary& s) {
               {"input_size", InputSize(joints)},
               {"position_offset", PosePositionOffset()},
               {"rotation_offset", PoseRotationOffset(joints)}}}};
+  if (s.has_joint_map) j["joint_map"] = JsonOfJointMap(s);
   std::cout << j.dump(2) << "\n";
 }
 
@@ -185,11 +243,15 @@ int Run(const Args& args) {
   po::options_description options("options");
   options.add_options()("file", po::value<std::string>()->required(),
                         "BVH file, feature stream (or - for stdin), or a silk model file")(
-      "json", "print JSON");
+      "json", "print JSON")(
+      "joint-map", po::value<std::string>(),
+      "auto|FILE: also show which joint fills which humanoid slot (pelvis, spine1.., head, "
+      "thigh_l, ..., dataio/joint_map.h), found by names and the hierarchy (auto) or read from a "
+      "map file of `rig_joint slot` lines; an error for a rig that is not a humanoid");
   po::positional_options_description positional;
   positional.add("file", 1);
   po::variables_map vm;
-  if (!ParseOrHelp(args, "info", "FILE|- [--json]",
+  if (!ParseOrHelp(args, "info", "FILE|- [--json] [--joint-map auto|MAP]",
                    "Shows the skeleton (joints, parents, channels, offsets), frame count, frame "
                    "rate, duration, feature rig and pose layout of a BVH file or a feature stream "
                    "(told apart by their first bytes); for a silk model file, its sizes, training "
@@ -200,7 +262,13 @@ int Run(const Args& args) {
   const std::string path = vm["file"].as<std::string>();
   const std::string source = path == "-" ? "<stdin>" : path;
   const std::string bytes = ReadWholeFile(path);
-  if (path != "-" && LooksLikeSafetensors(bytes)) return PrintModel(path, vm.count("json") > 0);
+  const std::string joint_map = vm.count("joint-map") ? vm["joint-map"].as<std::string>() : "";
+  if (path != "-" && LooksLikeSafetensors(bytes)) {
+    if (!joint_map.empty()) {
+      throw Error(path + ": --joint-map needs a BVH file or a feature stream, not a model file");
+    }
+    return PrintModel(path, vm.count("json") > 0);
+  }
   Summary s;
   if (LooksLikeFeatureStream(bytes)) {
     FeatureClip clip = ParseFeatureStream(bytes, source);
@@ -210,6 +278,15 @@ int Run(const Args& args) {
     s.frame_time = clip.header.frame_time;
     s.has_rig = true;
     s.rig = clip.header.rig;
+    if (!joint_map.empty()) {
+      // A feature stream keeps no channel values: the map sees the skeleton's rest pose.
+      Motion rest;
+      rest.skeleton = s.skeleton;
+      rest.frame_count = 1;
+      rest.values.assign(s.skeleton.channel_count(), 0.0);
+      s.joint_map = JointMapOf(joint_map, source, rest);
+      s.has_joint_map = true;
+    }
   } else if (LooksLikeBvh(bytes)) {
     Motion motion = ParseBvh(bytes, source);
     s.format = "BVH";
@@ -221,6 +298,10 @@ int Run(const Args& args) {
       s.has_rig = true;
     } catch (const Error& e) {
       s.rig_error = e.what();
+    }
+    if (!joint_map.empty()) {
+      s.joint_map = JointMapOf(joint_map, source, motion);
+      s.has_joint_map = true;
     }
   } else {
     throw Error(source + ": neither a BVH file (HIERARCHY) nor a silk feature stream (SILKFEAT)");

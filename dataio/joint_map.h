@@ -4,6 +4,9 @@
 // found by name for the common naming conventions, by the hierarchy where names fail, or read
 // from a file of `rig_joint slot` lines; retargeting (dataio/retarget.h) carries motion between
 // two rigs slot by slot.
+//
+// Implemented in dataio/joint_map.cpp; tested by tests/unit_joint_map_test.cpp (synthetic rigs)
+// and tests/data_joint_map_test.cpp (the shared clips of every convention with a real file).
 
 #include <array>
 #include <string>
@@ -35,8 +38,9 @@ inline constexpr int kMaxNeckSlots = 3;
 const char* SlotName(int slot);
 // The slot of a name (SlotName's, any case; "spine" = spine1, "neck" = neck1), -1 if none.
 int ParseSlotName(const std::string& name);
-// The slots every map must fill: pelvis, head, and per side upper arm, forearm, hand, thigh,
-// shin, foot (clavicles, toes, spine and neck joints are optional).
+// The slots every map must fill: pelvis, head, and per side upper arm, forearm, thigh, shin,
+// foot (clavicles, hands, toes, spine and neck joints are optional: the Blender metarig's arms
+// end in a forearm with an End Site, as many rigs' legs end in a foot).
 bool IsRequiredSlot(int slot);
 
 struct JointMap {
@@ -55,6 +59,20 @@ struct JointMap {
   std::vector<int> unmapped(const Skeleton& skeleton) const;
 };
 
+// A joint name as name matching sees it: `name_space` is what precedes the last ':'
+// ("mixamorig"); the side comes from a token of its own ("UpperLeg_L", "thigh.L", "L_Hip",
+// "CC_Base_L_Thigh", "Bip01 L Foot"), else a Left/Right prefix or suffix ("LeftUpLeg",
+// "HandRight"), else a glued l/r before a known base name ("lfemur", "LHipJoint", but not
+// "lowerback"); `base` is the rest in lower case without the separators '_', '.', ' ', '-'
+// and without a Biped prefix ("Bip01 L Thigh" -> "thigh", "spine.001" -> "spine001").
+enum JointSide : int { kNoSide, kLeftSide, kRightSide };
+struct NameParts {
+  std::string name_space;
+  JointSide side = kNoSide;
+  std::string base;
+};
+NameParts SplitJointName(const std::string& name);
+
 // The map of a rig by its joint names, for these conventions: LaFAN1 (LeftUpLeg, LeftLeg,
 // LeftToe, Spine..Spine2), Bandai Namco (UpperLeg_L, Toes_R, Chest), CMU's 31-joint conversion
 // (LHipJoint, LeftUpLeg, LThumb), CMU cgspeed (LeftHip, LeftKnee, lhand), MotionBuilder-style
@@ -62,17 +80,35 @@ struct JointMap {
 // metarig (pelvis, thigh.L, shin.L, spine.001), Mixamo (mixamorig:LeftUpLeg, any prefix),
 // Unreal's mannequin (pelvis, thigh_l, calf_l, spine_01), SMPL (L_Hip, L_Knee, Spine1),
 // Rokoko (LeftThigh, LeftShin), 3ds Max Biped (Bip01 L Thigh), Character Creator
-// (CC_Base_L_Thigh). Where names leave required slots empty, the hierarchy decides: the pelvis
-// is the joint with two leg chains and a chain up to the chest, whose three branches are the
-// two arms and the neck/head; left and right by name tokens, else by the geometry of frame 0.
-// Throws a one-line silk::Error naming what is missing for a rig that is not a humanoid (no
-// two legs, no two arms, no head).
+// (CC_Base_L_Thigh). Names are compared as SplitJointName gives them; the convention that
+// fills the most required slots, then the most slots, then knows the most joints, decides.
+// Names give the pelvis, head and limbs; the spine and neck chains always come from the
+// hierarchy: the spine is every joint below the pelvis up to the chest (the joint where the
+// head's and both arms' branches part, so a Biped's "Bip01 Neck", which the clavicles hang
+// from, is its top spine joint), the neck every joint between the chest and the head. A chain
+// longer than its slots keeps its first joints and its top one (spine1..spine5 and the chest
+// in spine6); the rest stay unmapped. Joints between the pelvis and a thigh (CMU's LHipJoint,
+// Character Creator's CC_Base_Pelvis: the pelvis is CC_Base_Hip, which legs and spine share)
+// and a top root above the pelvis (joint_Root, RL_BoneRoot, ASF's root) stay unmapped.
+// Where names leave required slots empty, the hierarchy decides (docs/retargeting.md): the
+// pelvis is a joint with two leg chains below it (3+ joints with one child each, going down at
+// frame 0) and a chain rising (60 degrees or more) to the chest, the first joint with three or
+// more children, two of them arm chains (3+ joints, the best mirrored pair) and the largest
+// other one the neck and head (the head ends that chain). Thigh and shin are a leg chain's two
+// longest consecutive bones, upper arm and forearm an arm chain's. Left is up x forward with +Y
+// up, forward the horizontal direction from the feet to the toes (else to the feet's End
+// Sites, else the knees' bend) at frame 0. Throws a one-line silk::Error "not a humanoid rig:
+// ..." naming what is missing (no two legs, no arms, no head, a level spine) for a rig that is
+// not one; callers put the clip's name in front.
 JointMap FindJointMap(const Motion& motion);
 // A map file: one `rig_joint slot` pair a line (whitespace-separated; a joint name with spaces
 // in double quotes), '#' starts a comment, blank lines ignored. Slots it does not name are
 // taken from FindJointMap where that finds them (the file overrides). One-line silk::Error
 // "FILE:LINE: ..." for a joint the skeleton lacks, an unknown slot, a slot or joint given
 // twice; and ValidateJointMap's errors.
+// A file line "- slot" keeps that slot empty. The spine and neck chains follow the file's
+// pelvis, head and arms unless it names a spine or neck slot; then the chains it names are
+// taken as given whole.
 JointMap ReadJointMapFile(const std::string& path, const Motion& motion);
 // Throws a one-line silk::Error unless every required slot is filled, chains have no holes, no
 // joint fills two slots, and each slot's joint lies below its parent slot's joint (thigh below
