@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <filesystem>
 #include <cstdio>
 #include <iostream>
 #include <nlohmann/json.hpp>
@@ -18,8 +19,11 @@
 #include "lib/eval/lafan1.h"
 #include "lib/eval/methods.h"
 #include "lib/eval/metrics.h"
+#include "lib/eval/other_rig.h"
+#include "lib/fill/inbetweener.h"
 #include "lib/util/error.h"
 #include "lib/util/text.h"
+#include "lib/windows/layout.h"
 
 namespace silk::cli {
 
@@ -160,6 +164,71 @@ void PrintJson(const Benchmark& benchmark, const BenchmarkOptions& options,
   std::cout << out.dump(2) << "\n";
 }
 
+// The BVH files of the folders, sorted by path.
+std::vector<std::string> BvhFilesOf(const std::vector<std::string>& folders) {
+  std::vector<std::string> files;
+  for (const std::string& folder : folders) {
+    std::error_code error;
+    if (!std::filesystem::is_directory(folder, error))
+      throw Error("--data " + folder + ": not a folder");
+    for (const auto& entry : std::filesystem::directory_iterator(folder, error))
+      if (entry.is_regular_file() && EndsWith(Lower(entry.path().string()), ".bvh"))
+        files.push_back(entry.path().string());
+  }
+  std::sort(files.begin(), files.end());
+  if (files.empty()) throw Error("--data: no .bvh file in " + folders.front());
+  return files;
+}
+
+// Scores of a model on clips of another rig (lib/eval/other_rig.h), as a table or JSON.
+void PrintOtherRig(const OtherRigEval& eval, const OtherRigEvalOptions& options,
+                   const std::vector<std::string>& folders, bool json) {
+  const std::vector<double>& interp = eval.methods[1].error;
+  if (json) {
+    nlohmann::ordered_json out;
+    out["protocol"] = "other-rig";
+    out["data"] = folders;
+    out["files"] = eval.files;
+    out["windows"] = eval.windows;
+    out["window"] = options.window;
+    out["offset"] = options.offset;
+    out["lengths"] = options.lengths;
+    out["mapping"] = eval.mapping;
+    nlohmann::ordered_json methods = nlohmann::ordered_json::array();
+    for (const OtherRigScores& s : eval.methods) {
+      std::vector<double> ratio;
+      for (size_t l = 0; l < s.error.size(); ++l) ratio.push_back(s.error[l] / interp[l]);
+      methods.push_back({{"name", s.name}, {"joint_error", s.error}, {"ratio_to_interpolation", ratio}});
+    }
+    out["methods"] = methods;
+    std::cout << out.dump(2) << "\n";
+    return;
+  }
+  std::printf(
+      "other-rig protocol: %d windows (%d model frames every %d) from %d file(s); mean distance "
+      "of every joint of the clips' own rig from the truth over the transition (clip units)\n"
+      "%s\n\n",
+      eval.windows, options.window, options.offset, eval.files, eval.mapping.c_str());
+  int name_width = 15;
+  for (const OtherRigScores& s : eval.methods)
+    name_width = std::max(name_width, static_cast<int>(s.name.size()));
+  const int block = static_cast<int>(options.lengths.size()) * 9;
+  std::printf("%-*s | %-*s | ratio to interpolation\n%-*s", name_width, "", block - 1,
+              "joint error", name_width, "length");
+  for (int m = 0; m < 2; ++m) {
+    std::printf(" |");
+    for (int n : options.lengths) std::printf("%9d", n);
+  }
+  std::printf("\n");
+  for (const OtherRigScores& s : eval.methods) {
+    std::printf("%-*s |", name_width, s.name.c_str());
+    for (double e : s.error) std::printf("%9.4f", e);
+    std::printf(" |");
+    for (size_t l = 0; l < s.error.size(); ++l) std::printf("%9.3f", s.error[l] / interp[l]);
+    std::printf("\n");
+  }
+}
+
 int Run(const Args& args) {
   po::options_description options("Options");
   std::vector<std::string> folders, models;
@@ -194,7 +263,10 @@ int Run(const Args& args) {
       "(on), or the raw output (off)")(
       "mirror-average", po::value(&mirror_average)->default_value(mirror_average),
       "auto | on | off: each --model also fills every gap mirrored left/right and averages "
-      "the two fills, as silk fill does (auto: when the rig is left/right symmetric)");
+      "the two fills, as silk fill does (auto: when the rig is left/right symmetric)")(
+      "joint-map", po::value<std::string>()->default_value("auto"),
+      "clips of another rig than --model's: auto (by joint names, else the hierarchy) or a map "
+      "file for all of them (docs/retargeting.md)");
   AddGemmOption(options);
   po::variables_map vm;
   if (!ParseOrHelp(args, "eval", "--data DIR [DIR ...] [options]",
@@ -233,6 +305,34 @@ int Run(const Args& args) {
   ParseIkMode(ik_mode);  // a bad --ik fails before the data is loaded
 
   const bool tty = isatty(STDERR_FILENO) != 0;
+  // Clips of another rig than the model's are scored through the joint map.
+  if (models.size() == 1) {
+    const std::vector<std::string> files = BvhFilesOf(folders);
+    auto model = std::make_unique<Inbetweener>(models[0], device);
+    if (!SameJointTree(ReadBvhFile(files.front()).skeleton, model->skeleton())) {
+      if (condition.key_mid || condition.root_keep)
+        throw Error("--keys and --root: not with clips of another rig than the model's");
+      model->set_end_correction(end_correction == "on");
+      model->set_mirror_average(MirrorMapFor(mirror_mode, model->skeleton(), model->rig(),
+                                             "--mirror-average"));
+      OtherRigEvalOptions rig_options;
+      rig_options.lengths = ParseLengths(lengths_text, rig_options.window - kContextFrames - 1);
+      rig_options.foot_lock = foot_lock == "auto";
+      const std::string map_option = vm["joint-map"].as<std::string>();
+      if (map_option != "auto") rig_options.joint_map = map_option;
+      if (tty)
+        rig_options.progress = [](const std::string& line) {
+          std::fprintf(stderr, "\r\033[Ksilk eval: %s", line.c_str());
+          std::fflush(stderr);
+        };
+      const std::string name = models[0].substr(models[0].find_last_of('/') + 1);
+      const OtherRigEval eval = EvaluateOnOtherRig(files, *model, name, rig_options);
+      std::fprintf(stderr, "%ssilk eval: %d files, %d windows through the joint map\n",
+                   tty ? "\r\033[K" : "", eval.files, eval.windows);
+      PrintOtherRig(eval, rig_options, folders, vm.count("json") > 0);
+      return 0;
+    }
+  }
   if (tty) {
     benchmark_options.progress = [](const std::string& line) {
       std::fprintf(stderr, "\r\033[Ksilk eval: loading %s", line.c_str());

@@ -139,11 +139,20 @@ nlohmann::json SkeletonJson(const Skeleton& skeleton) {
 
 Skeleton SkeletonOfJson(const nlohmann::json& skeleton, const std::string& source_name) {
   // A feature stream header holds the skeleton in the same form: its reader checks it.
+  // A stand-in skeleton of as many joints gives the header its pose layout.
+  const size_t joints =
+      skeleton.is_object() && skeleton.contains("joints") && skeleton["joints"].is_array()
+          ? skeleton["joints"].size()
+          : 0;
+  if (joints == 0) throw Error(source_name + ": the skeleton has no joints");
   FeatureStreamHeader header;
-  Joint joint;
-  joint.name = "root";
-  joint.channels.push_back(Channel{true, 0});
-  header.skeleton.joints.push_back(joint);
+  for (size_t j = 0; j < joints; ++j) {
+    Joint joint;
+    joint.name = "j" + std::to_string(j);
+    joint.parent = static_cast<int>(j) - 1;
+    joint.channels.push_back(Channel{true, 0});
+    header.skeleton.joints.push_back(joint);
+  }
   nlohmann::json text = nlohmann::json::parse(FeatureStreamHeaderJson(header));
   text["skeleton"] = skeleton;
   return FeatureStreamHeaderOfJson(text.dump(), source_name).skeleton;
