@@ -8,21 +8,21 @@
 #include "dataio/fk.h"
 #include "dataio/reconstruct.h"
 #include "lib/fill/inbetweener.h"
+#include "lib/model/model_io.h"
 #include "lib/util/error.h"
 #include "lib/windows/contacts.h"
 #include "lib/windows/layout.h"
 
 namespace silk {
 
-RigProfile ModelRigProfile(const Inbetweener& model) {
-  const Skeleton& skeleton = model.skeleton();
-  if (model.data_options().pose_space != PoseSpace::kRoot)
-    throw Error(model.path() +
-                ": a model trained with --pose-space local cannot fill clips of other rigs");
+RigProfile ModelRigProfile(const ModelFile& file, const std::string& path) {
+  const Skeleton skeleton = SkeletonOfJson(file.meta.skeleton, path);
+  if (DataOptionsOf(file.meta).pose_space != PoseSpace::kRoot)
+    throw Error(path + ": a model trained with --pose-space local cannot fill clips of other rigs");
   const int joints = skeleton.joint_count();
-  const std::vector<double>& mean = model.normalisation().input_mean;
+  const std::vector<double> mean = NormalisationOf(file).input_mean;
   if (static_cast<int>(mean.size()) < PoseSize(joints))
-    throw Error(model.path() + ": its input statistics are shorter than one pose");
+    throw Error(path + ": its input statistics are shorter than one pose");
   std::vector<double> pose(mean.begin(), mean.begin() + PoseSize(joints));
   pose[0] = pose[1] = 0;  // the mean pose at the origin, facing +X
   pose[2] = 1;
@@ -35,11 +35,19 @@ RigProfile ModelRigProfile(const Inbetweener& model) {
   return ProfileOfPoses(skeleton, map, {GlobalPoseOfFeatures(pose.data(), joints)});
 }
 
-double ModelFramesPerSecond(const Inbetweener& model) {
-  const nlohmann::json& options = model.model_file().meta.training_options;
+RigProfile ModelRigProfile(const Inbetweener& model) {
+  return ModelRigProfile(model.model_file(), model.path());
+}
+
+double ModelFramesPerSecond(const ModelFile& file) {
+  const nlohmann::json& options = file.meta.training_options;
   if (options.is_object() && options.contains("fps") && options["fps"].is_number())
     return options["fps"].get<double>();
   return 30.0;
+}
+
+double ModelFramesPerSecond(const Inbetweener& model) {
+  return ModelFramesPerSecond(model.model_file());
 }
 
 namespace {

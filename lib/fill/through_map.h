@@ -20,10 +20,15 @@
 namespace silk {
 
 class Inbetweener;
+struct ModelFile;
 
-// The model's rig, profiled from its mean pose (the pose part of its input statistics).
+// The model's rig, profiled from its mean pose (the pose part of its input statistics); the
+// file's own, without an OpenCL device. Throws silk::Error naming `path` for a model whose
+// poses are not root-space.
+RigProfile ModelRigProfile(const ModelFile& file, const std::string& path);
 RigProfile ModelRigProfile(const Inbetweener& model);
 // The frame rate the model was trained at (its training options' "fps", else 30).
+double ModelFramesPerSecond(const ModelFile& file);
 double ModelFramesPerSecond(const Inbetweener& model);
 
 // One input rig and one model rig, both ways.
