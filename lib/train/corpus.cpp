@@ -5,10 +5,14 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <iostream>
+#include <memory>
 #include <set>
 
 #include "dataio/bvh.h"
+#include "dataio/joint_map.h"
+#include "dataio/retarget.h"
 #include "dataio/feature_stream.h"
 #include "dataio/rotation.h"
 #include "lib/model/model_file.h"  // Fnv1a64
@@ -61,11 +65,43 @@ std::string FeatureOptionsKey(const DataOptions& options) {
   return std::string(kCacheVersion) + "|pose_space=" + ToString(options.pose_space);
 }
 
-FeatureClip FeaturesOfBvh(const std::string& path, const std::string& bytes) {
+// The skeleton being trained (the first file's), for files of other rigs.
+struct RetargetTarget {
+  Skeleton skeleton;
+  FeatureRig rig;
+  double fps = 30;
+  RigProfile profile;
+};
+
+// `trained`: nullptr for the first file; a file of another skeleton is retargeted onto
+// `target_of()` (at its frame rate), a file of the same one is read as it is.
+FeatureClip FeaturesOfBvh(const std::string& path, const std::string& bytes,
+                          const Skeleton* trained,
+                          const std::function<const RetargetTarget*()>& target_of) {
   Motion motion = ParseBvh(bytes, path);
   if (motion.frame_count < 1) throw Error(path + ": the BVH has no frames");
   CheckUtf8Names(motion.skeleton, path);  // the cache and the model file store them as JSON
   FeatureClip clip;
+  if (trained && !SameJointTree(motion.skeleton, *trained)) {
+    const RetargetTarget* target = target_of();
+    try {
+      if (!(motion.fps() >= kMinFramesPerSecond))
+        throw Error(std::to_string(motion.fps()) + " fps is below the " +
+                    std::to_string(static_cast<int>(kMinFramesPerSecond)) + " fps silk works with");
+      const Retargeter retargeter(ProfileOfMotion(motion, FindJointMap(motion)), target->profile);
+      if (std::abs(motion.fps() - target->fps) > 1e-6 * target->fps)
+        motion = ResampleMotion(motion, target->fps);
+      motion = RetargetMotion(motion, retargeter);
+    } catch (const Error& e) {
+      throw Error(path + ": retargeting onto the skeleton being trained: " + e.what());
+    }
+    clip.header.skeleton = motion.skeleton;
+    clip.header.frame_time = motion.frame_time;
+    clip.header.rig = target->rig;
+    clip.header.frame_count = motion.frame_count;
+    clip.poses = PosesOf(motion, clip.header.rig);
+    return clip;
+  }
   clip.header.skeleton = motion.skeleton;
   clip.header.frame_time = motion.frame_time;
   try {
@@ -85,24 +121,27 @@ FeatureClip FeaturesOfBvh(const std::string& path, const std::string& bytes) {
 std::vector<std::string> SelectBvhFiles(const std::vector<std::string>& paths,
                                         const std::vector<int>& subjects) {
   std::vector<std::string> candidates;
+  std::set<std::string> seen;
   for (const std::string& path : paths) {
     std::error_code error;
+    std::vector<std::string> found;
     if (fs::is_directory(path, error)) {
       for (const auto& entry : fs::directory_iterator(path, error)) {
         if (!entry.is_regular_file(error)) continue;
         std::string extension = entry.path().extension().string();
         std::transform(extension.begin(), extension.end(), extension.begin(), ::tolower);
-        if (extension == ".bvh") candidates.push_back(entry.path().string());
+        if (extension == ".bvh") found.push_back(entry.path().string());
       }
       if (error) throw Error("cannot list " + path + ": " + error.message());
+      std::sort(found.begin(), found.end());
     } else if (fs::is_regular_file(path, error)) {
-      candidates.push_back(path);
+      found.push_back(path);
     } else {
       throw Error(path + ": no such file or folder");
     }
+    for (const std::string& file : found)
+      if (seen.insert(file).second) candidates.push_back(file);
   }
-  std::sort(candidates.begin(), candidates.end());
-  candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
   std::vector<std::string> selected;
   for (const std::string& file : candidates) {
     if (subjects.empty()) {
@@ -134,11 +173,32 @@ TrainingCorpus LoadTakes(const std::vector<std::string>& bvh_files, const std::s
   CorpusLoadStats counts;
   TrainingCorpus corpus;
   double first_frame_time = 0;
+  uint64_t first_key = 0;  // of the first file's bytes: a retargeted file's entry depends on it
+  std::unique_ptr<RetargetTarget> target;  // profiled from the first file when first needed
+  auto target_of_first = [&]() -> const RetargetTarget* {
+    if (corpus.takes.empty()) return nullptr;
+    if (!target) {
+      const std::string& first = corpus.takes.front().path;
+      const Motion motion = ReadBvhFile(first);
+      target = std::make_unique<RetargetTarget>();
+      target->skeleton = corpus.skeleton;
+      target->rig = corpus.rig;
+      target->fps = 1.0 / first_frame_time;
+      try {
+        target->profile = ProfileOfMotion(motion, FindJointMap(motion));
+      } catch (const Error& e) {
+        throw Error(first + " (the skeleton being trained): " + e.what());
+      }
+    }
+    return target.get();
+  };
   for (const std::string& path : bvh_files) {
     const std::string bytes = ReadWholeFile(path);
     const std::string name = FileStem(path);
     uint64_t key = Fnv1a64(bytes.data(), bytes.size());
+    if (corpus.takes.empty()) first_key = key;
     key = Fnv1a64(options_key.data(), options_key.size(), key);
+    if (!corpus.takes.empty()) key = Fnv1a64(&first_key, sizeof(first_key), key);
     const std::string cache_path =
         cache_dir.empty()
             ? std::string()
@@ -159,7 +219,8 @@ TrainingCorpus LoadTakes(const std::vector<std::string>& bvh_files, const std::s
     if (cached) {
       ++counts.from_cache;
     } else {
-      FeatureClip fresh = FeaturesOfBvh(path, bytes);
+      FeatureClip fresh = FeaturesOfBvh(
+          path, bytes, corpus.takes.empty() ? nullptr : &corpus.skeleton, target_of_first);
       std::string stream = FormatFeatureStream(fresh);
       if (!cache_path.empty()) WriteFileAtomically(cache_path, stream);
       // Read back through the same code as a cache hit: float32 values either way.

@@ -20,8 +20,9 @@
 namespace silk {
 
 // ---- File selection ----
-// Every *.bvh (any case) directly inside each folder (a path may also be one .bvh file),
-// sorted by path, duplicates removed. With a non-empty `subjects`, only files whose subject
+// Every *.bvh (any case) directly inside each folder (a path may also be one .bvh file), in
+// the order the paths are given, each folder's files sorted by path, duplicates removed (the
+// first file is the one whose skeleton is trained: files of other rigs are retargeted onto it). With a non-empty `subjects`, only files whose subject
 // token is in it (files without a token are left out); with an empty one, all files. Throws
 // silk::Error if a path does not exist or nothing is selected.
 std::vector<std::string> SelectBvhFiles(const std::vector<std::string>& paths,
