@@ -351,8 +351,8 @@ int Run(const Args& args) {
   Format folder_format = Format::kBvh;
   if (folder_mode) {
     if (!output_given || output == "-")
-      throw Error(std::string(folder_input ? "a folder input" : "several inputs") +
-                  " write a folder: pass -o FOLDER");
+      throw Error(std::string(folder_input ? "a folder input writes" : "several inputs write") +
+                  " a folder: pass -o FOLDER");
     if (fs::exists(output, ec) && !output_is_folder)
       throw Error("-o " + output + ": not a folder (a folder input or several inputs write one)");
     folder_format = format_option.empty() ? Format::kBvh : ParseFormat(format_option);
