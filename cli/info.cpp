@@ -50,7 +50,7 @@ struct Summary {
   double frame_time = 0;
   bool has_rig = false;
   FeatureRig rig;
-  std::string rig_error;  // why a BVH's rig could not be detected
+  std::string rig_error;       // why a BVH's rig could not be detected
   bool has_joint_map = false;  // --joint-map given
   JointMap joint_map;
 };

@@ -18,11 +18,10 @@ namespace silk {
 namespace {
 
 constexpr const char* kSlotNames[kSlotCount] = {
-    "pelvis",     "spine1",      "spine2",    "spine3", "spine4",     "spine5",
-    "spine6",     "neck1",       "neck2",     "neck3",  "head",       "clavicle_l",
-    "upper_arm_l", "forearm_l",  "hand_l",    "clavicle_r", "upper_arm_r", "forearm_r",
-    "hand_r",     "thigh_l",     "shin_l",    "foot_l", "toe_l",      "thigh_r",
-    "shin_r",     "foot_r",      "toe_r"};
+    "pelvis", "spine1",     "spine2",      "spine3",    "spine4",     "spine5",      "spine6",
+    "neck1",  "neck2",      "neck3",       "head",      "clavicle_l", "upper_arm_l", "forearm_l",
+    "hand_l", "clavicle_r", "upper_arm_r", "forearm_r", "hand_r",     "thigh_l",     "shin_l",
+    "foot_l", "toe_l",      "thigh_r",     "shin_r",    "foot_r",     "toe_r"};
 
 // ---------------------------------------------------------------------------------------------
 // Names
@@ -52,156 +51,84 @@ struct Convention {
   std::vector<std::string> other;
 };
 
-// In order of preference where two match a rig equally well.
+// The conventions as text: the pelvis's and head's base names, then the eight limb slots
+// (clavicle, upper arm, forearm, hand, thigh, shin, foot, toe), then the other joints' base
+// names; '|' separates alternatives, the preferred one first. In order of preference where two
+// match a rig equally well.
+struct ConventionText {
+  const char* name;
+  const char* pelvis;
+  const char* head;
+  const char* limbs;
+  const char* other;
+};
+constexpr ConventionText kConventionTexts[] = {
+    {"LaFAN1", "hips", "head", "shoulder arm forearm hand upleg leg foot toe",
+     "spine spine1 spine2 neck"},
+    {"Bandai Namco", "hips", "head", "shoulder upperarm lowerarm hand upperleg lowerleg foot toes",
+     "jointroot spine chest neck"},
+    {"CMU 31-joint", "hips", "head", "shoulder arm forearm hand upleg leg foot toebase",
+     "hipjoint lowerback spine spine1 neck neck1 fingerbase handindex1 thumb"},
+    {"CMU cgspeed", "hips", "head", "collar shoulder elbow wrist hip knee ankle toe",
+     "hipjoint lowerback chest chest2 lowerneck neck hand fingers thumb"},
+    {"MotionBuilder", "hips", "head", "shoulder arm forearm hand upleg leg foot toebase|toe",
+     "spine spine1 spine2 spine3 neck neck1 headtopend handend handthumb1 handindex1 "
+     "handmiddle1 handring1 handpinky1 toeend"},
+    {"CMU ASF", "pelvis|root", "head", "clavicle humerus radius wrist|hand femur tibia foot toes",
+     "root hipjoint lowerback upperback thorax lowerneck upperneck hand fingers thumb"},
+    {"Blender metarig", "pelvis|spine", "head|spine006|face",
+     "shoulder upperarm forearm hand thigh shin foot toe",
+     "spine spine001 spine002 spine003 spine004 spine005 neck pelvis face breast heel02"},
+    {"Unreal mannequin", "pelvis", "head", "clavicle upperarm lowerarm hand thigh calf foot ball",
+     "root spine01 spine02 spine03 spine04 spine05 neck01 neck02 upperarmtwist01 "
+     "lowerarmtwist01 thightwist01 calftwist01 ikfootroot ikhandroot"},
+    {"SMPL", "pelvis", "head", "collar shoulder elbow wrist hip knee ankle foot",
+     "spine1 spine2 spine3 neck hand"},
+    {"Rokoko", "hips", "head", "shoulder arm forearm hand thigh shin foot toe",
+     "spine spine1 spine2 spine3 spine4 neck"},
+    // "Bip01" itself has an empty base name.
+    {"3ds Max Biped", "pelvis", "head", "clavicle upperarm forearm hand thigh calf foot toe0",
+     "| spine spine1 spine2 spine3 neck neck1 headnub toe0nub"},
+    {"Character Creator", "ccbasehip", "ccbasehead",
+     "ccbaseclavicle ccbaseupperarm ccbaseforearm ccbasehand ccbasethigh ccbasecalf ccbasefoot "
+     "ccbasetoebase",
+     "rlboneroot ccbasepelvis ccbasewaist ccbasespine01 ccbasespine02 ccbasenecktwist01 "
+     "ccbasenecktwist02 ccbasethightwist01 ccbasecalftwist01 ccbaseupperarmtwist01 "
+     "ccbaseforearmtwist01 ccbasetoebasesharebone"},
+};
+
+std::vector<std::string> Split(const std::string& text, char separator) {
+  std::vector<std::string> parts;
+  std::string part;
+  for (char c : text) {
+    if (c == separator) {
+      parts.push_back(part);
+      part.clear();
+    } else {
+      part += c;
+    }
+  }
+  parts.push_back(part);
+  return parts;
+}
+
 const std::vector<Convention>& Conventions() {
-  static const std::vector<Convention> kConventions = {
-      {"LaFAN1",
-       {"hips"},
-       {"head"},
-       {{{"shoulder"}, {"arm"}, {"forearm"}, {"hand"}, {"upleg"}, {"leg"}, {"foot"}, {"toe"}}},
-       {"spine", "spine1", "spine2", "neck"}},
-      {"Bandai Namco",
-       {"hips"},
-       {"head"},
-       {{{"shoulder"},
-         {"upperarm"},
-         {"lowerarm"},
-         {"hand"},
-         {"upperleg"},
-         {"lowerleg"},
-         {"foot"},
-         {"toes"}}},
-       {"jointroot", "spine", "chest", "neck"}},
-      {"CMU 31-joint",
-       {"hips"},
-       {"head"},
-       {{{"shoulder"},
-         {"arm"},
-         {"forearm"},
-         {"hand"},
-         {"upleg"},
-         {"leg"},
-         {"foot"},
-         {"toebase"}}},
-       {"hipjoint", "lowerback", "spine", "spine1", "neck", "neck1", "fingerbase", "handindex1",
-        "thumb"}},
-      {"CMU cgspeed",
-       {"hips"},
-       {"head"},
-       {{{"collar"},
-         {"shoulder"},
-         {"elbow"},
-         {"wrist"},
-         {"hip"},
-         {"knee"},
-         {"ankle"},
-         {"toe"}}},
-       {"hipjoint", "lowerback", "chest", "chest2", "lowerneck", "neck", "hand", "fingers",
-        "thumb"}},
-      {"MotionBuilder",
-       {"hips"},
-       {"head"},
-       {{{"shoulder"},
-         {"arm"},
-         {"forearm"},
-         {"hand"},
-         {"upleg"},
-         {"leg"},
-         {"foot"},
-         {"toebase", "toe"}}},
-       {"spine", "spine1", "spine2", "spine3", "neck", "neck1", "headtopend", "handend",
-        "handthumb1", "handindex1", "handmiddle1", "handring1", "handpinky1", "toeend"}},
-      {"CMU ASF",
-       {"pelvis", "root"},
-       {"head"},
-       {{{"clavicle"},
-         {"humerus"},
-         {"radius"},
-         {"wrist", "hand"},
-         {"femur"},
-         {"tibia"},
-         {"foot"},
-         {"toes"}}},
-       {"root", "hipjoint", "lowerback", "upperback", "thorax", "lowerneck", "upperneck", "hand",
-        "fingers", "thumb"}},
-      {"Blender metarig",
-       {"pelvis", "spine"},
-       {"head", "spine006", "face"},
-       {{{"shoulder"},
-         {"upperarm"},
-         {"forearm"},
-         {"hand"},
-         {"thigh"},
-         {"shin"},
-         {"foot"},
-         {"toe"}}},
-       {"spine", "spine001", "spine002", "spine003", "spine004", "spine005", "neck", "pelvis",
-        "face", "breast", "heel02"}},
-      {"Unreal mannequin",
-       {"pelvis"},
-       {"head"},
-       {{{"clavicle"},
-         {"upperarm"},
-         {"lowerarm"},
-         {"hand"},
-         {"thigh"},
-         {"calf"},
-         {"foot"},
-         {"ball"}}},
-       {"root", "spine01", "spine02", "spine03", "spine04", "spine05", "neck01", "neck02",
-        "upperarmtwist01", "lowerarmtwist01", "thightwist01", "calftwist01", "ikfootroot",
-        "ikhandroot"}},
-      {"SMPL",
-       {"pelvis"},
-       {"head"},
-       {{{"collar"},
-         {"shoulder"},
-         {"elbow"},
-         {"wrist"},
-         {"hip"},
-         {"knee"},
-         {"ankle"},
-         {"foot"}}},
-       {"spine1", "spine2", "spine3", "neck", "hand"}},
-      {"Rokoko",
-       {"hips"},
-       {"head"},
-       {{{"shoulder"},
-         {"arm"},
-         {"forearm"},
-         {"hand"},
-         {"thigh"},
-         {"shin"},
-         {"foot"},
-         {"toe"}}},
-       {"spine", "spine1", "spine2", "spine3", "spine4", "neck"}},
-      {"3ds Max Biped",
-       {"pelvis"},
-       {"head"},
-       {{{"clavicle"},
-         {"upperarm"},
-         {"forearm"},
-         {"hand"},
-         {"thigh"},
-         {"calf"},
-         {"foot"},
-         {"toe0"}}},
-       {"", "spine", "spine1", "spine2", "spine3", "neck", "neck1", "headnub", "toe0nub"}},
-      {"Character Creator",
-       {"ccbasehip"},
-       {"ccbasehead"},
-       {{{"ccbaseclavicle"},
-         {"ccbaseupperarm"},
-         {"ccbaseforearm"},
-         {"ccbasehand"},
-         {"ccbasethigh"},
-         {"ccbasecalf"},
-         {"ccbasefoot"},
-         {"ccbasetoebase"}}},
-       {"rlboneroot", "ccbasepelvis", "ccbasewaist", "ccbasespine01", "ccbasespine02",
-        "ccbasenecktwist01", "ccbasenecktwist02", "ccbasethightwist01", "ccbasecalftwist01",
-        "ccbaseupperarmtwist01", "ccbaseforearmtwist01", "ccbasetoebasesharebone"}},
-  };
+  static const std::vector<Convention> kConventions = [] {
+    std::vector<Convention> list;
+    for (const ConventionText& t : kConventionTexts) {
+      Convention c;
+      c.name = t.name;
+      c.pelvis = Split(t.pelvis, '|');
+      c.head = Split(t.head, '|');
+      const std::vector<std::string> limbs = Split(t.limbs, ' ');
+      for (int limb = 0; limb < kLimbCount; ++limb) c.limb[limb] = Split(limbs.at(limb), '|');
+      for (const std::string& other : Split(t.other, ' ')) {
+        for (const std::string& name : Split(other, '|')) c.other.push_back(name);
+      }
+      list.push_back(c);
+    }
+    return list;
+  }();
   return kConventions;
 }
 
@@ -517,7 +444,8 @@ NameMatch MatchConvention(const Convention& c, const std::vector<NameParts>& par
   set(kPelvis, find(c.pelvis, kNoSide));
   set(kHead, find(c.head, kNoSide));
   for (int side : {kLeft, kRight}) {
-    for (int limb = 0; limb < kLimbCount; ++limb) set(LimbSlot(limb, side), find(c.limb[limb], side));
+    for (int limb = 0; limb < kLimbCount; ++limb)
+      set(LimbSlot(limb, side), find(c.limb[limb], side));
   }
   for (int s = 0; s < kSlotCount; ++s) {
     if (m.map.joint[s] < 0) continue;
@@ -551,8 +479,8 @@ NameMatch MatchByNames(const Skeleton& skeleton) {
   if (best.convention == nullptr) return best;
   // Where the pelvis has no name of its own (Rigify's "spine" is also a spine name), it is the
   // joint the legs and the head part at.
-  if (best.map.joint[kPelvis] < 0 && best.map.joint[kThighL] >= 0 &&
-      best.map.joint[kThighR] >= 0 && best.map.joint[kHead] >= 0) {
+  if (best.map.joint[kPelvis] < 0 && best.map.joint[kThighL] >= 0 && best.map.joint[kThighR] >= 0 &&
+      best.map.joint[kHead] >= 0) {
     const int pelvis = CommonAncestor(
         skeleton, {best.map.joint[kThighL], best.map.joint[kThighR], best.map.joint[kHead]});
     if (pelvis >= 0 && best.map.slot_of(pelvis) < 0) {
@@ -568,7 +496,7 @@ NameMatch MatchByNames(const Skeleton& skeleton) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// By the hierarchy (and the geometry of frame 0)
+// By the hierarchy (and the geometry of one frame)
 
 // Subtrees this tall or taller are limbs, a spine or a head; shorter ones (twist and share
 // bones, a pelvis.L, a toe's children) are side branches a chain runs past.
@@ -577,19 +505,19 @@ constexpr int kMajorHeight = 3;
 struct Shape {
   const Skeleton& skeleton;
   Tree tree;
-  std::vector<int> height;                // joints on the longest path down, the joint included
-  std::vector<Vec3> position;             // world, frame 0
-  std::vector<std::optional<Vec3>> end;   // world End Site, where the joint has one
+  std::vector<int> height;               // joints on the longest path down, the joint included
+  std::vector<Vec3> position;            // world, at the frame looked at
+  std::vector<std::optional<Vec3>> end;  // world End Site, where the joint has one
   Vec3 up = Vec3(0.0, 1.0, 0.0);
 
-  explicit Shape(const Motion& motion) : skeleton(motion.skeleton), tree(motion.skeleton) {
+  Shape(const Motion& motion, int frame) : skeleton(motion.skeleton), tree(motion.skeleton) {
     const int n = skeleton.joint_count();
     height.assign(n, 1);
     for (int j = n - 1; j >= 0; --j) {
       const int p = skeleton.joints[j].parent;
       if (p >= 0) height[p] = std::max(height[p], height[j] + 1);
     }
-    const GlobalPose pose = GlobalPoseOf(motion, 0);
+    const GlobalPose pose = GlobalPoseOf(motion, frame);
     position = pose.position;
     for (int j = 0; j < n; ++j) {
       const Joint& joint = skeleton.joints[j];
@@ -646,8 +574,8 @@ struct Shape {
     if (chain.size() < 3) return false;
     double length = 0;
     for (double b : Bones(chain)) length += b;
-    const Vec3 far = IsLeaf(chain.back()) && end[chain.back()] ? *end[chain.back()]
-                                                               : position[chain.back()];
+    const Vec3 far =
+        IsLeaf(chain.back()) && end[chain.back()] ? *end[chain.back()] : position[chain.back()];
     return length > 0 && (position[chain.front()] - far).dot(up) > 0.4 * length;
   }
   // The two chains that mirror each other best (same joint count, closest bone lengths).
@@ -735,9 +663,9 @@ std::vector<std::vector<int>> LegsBelow(const Shape& shape, int p, std::vector<i
 }
 
 // The map from the hierarchy alone, or false with why not (see FindJointMap in the header).
-bool MapByHierarchyWithUp(const Motion& motion, const Vec3& up, JointMap* out,
+bool MapByHierarchyWithUp(const Motion& motion, int frame, const Vec3& up, JointMap* out,
                           std::string* problem) {
-  Shape shape(motion);
+  Shape shape(motion, frame);
   shape.up = up;
   const Skeleton& skeleton = motion.skeleton;
   const int n = skeleton.joint_count();
@@ -774,7 +702,7 @@ bool MapByHierarchyWithUp(const Motion& motion, const Vec3& up, JointMap* out,
       if (neck < 0) continue;
       const Vec3 spine = shape.position[chest] - shape.position[p];
       if (!(spine.dot(up) > 0.866 * spine.norm())) {
-        why = "its spine to " + shape.Name(chest) + " does not rise at frame 0 (a quadruped?)";
+        why = "its spine to " + shape.Name(chest) + " does not rise (a quadruped?)";
         continue;
       }
       Limbs leg[2] = {LegOf(shape, legs[la]), LegOf(shape, legs[lb])};
@@ -795,14 +723,12 @@ bool MapByHierarchyWithUp(const Motion& motion, const Vec3& up, JointMap* out,
       if (forward.norm() < 0.05 * leg_length) {
         forward = Vec3::Zero();
         for (const Limbs& l : leg) {
-          const Vec3 mid =
-              0.5 * (shape.position[l.joint[kThigh]] + shape.position[l.joint[kFoot]]);
+          const Vec3 mid = 0.5 * (shape.position[l.joint[kThigh]] + shape.position[l.joint[kFoot]]);
           forward += shape.Horizontal(shape.position[l.joint[kShin]] - mid);
         }
       }
       if (forward.norm() < 0.05 * leg_length) {
-        why = "cannot tell its left from its right at frame 0 (no feet or knees pointing "
-              "forward)";
+        why = "cannot tell its left from its right (no feet or knees pointing forward)";
         continue;
       }
       const Vec3 left = up.cross(forward.normalized());
@@ -844,31 +770,48 @@ bool MapByHierarchyWithUp(const Motion& motion, const Vec3& up, JointMap* out,
   if (rejected.empty()) {
     std::string found;
     for (const std::string& name : one_leg) found += (found.empty() ? "" : ", ") + name;
-    *problem = "no two leg chains (3+ joints going down at frame 0) below a pelvis (joints with "
-               "one such chain below them: " +
-               (found.empty() ? std::string("none") : found) + ")";
+    *problem =
+        "no two leg chains (3+ joints going down at frame 0) below a pelvis (joints with "
+        "one such chain below them: " +
+        (found.empty() ? std::string("none") : found) + ")";
   } else {
     std::string list;
     for (const std::string& r : rejected) list += (list.empty() ? "" : "; ") + r;
-    *problem = "no pelvis with two legs and a spine rising to a chest with two arms and a head "
-               "(joints with two leg chains below them: " +
-               list + ")";
+    *problem =
+        "no pelvis with two legs and a spine rising to a chest with two arms and a head "
+        "(joints with two leg chains below them: " +
+        list + ")";
   }
   return false;
 }
 
-// Up is +Y (BVH's convention and silk's); a rig that is no humanoid that way is tried with +Z
-// up (some exporters write Z-up clips). The +Y answer is the one reported.
+// Up is +Y (BVH's convention and silk's), the pose frame 0's; where that shows no humanoid
+// (a runner's raised leg, a crouch), 8 more frames spread over the clip are tried, then the
+// same with +Z up (some exporters write Z-up clips). The first try's problem is reported.
 bool MapByHierarchy(const Motion& motion, JointMap* out, std::string* problem) {
   if (motion.frame_count <= 0) {
     *problem = "the motion has no frames to see its shape in";
     return false;
   }
-  if (MapByHierarchyWithUp(motion, Vec3(0.0, 1.0, 0.0), out, problem)) return true;
-  std::string z_problem;
-  if (MapByHierarchyWithUp(motion, Vec3(0.0, 0.0, 1.0), out, &z_problem)) {
-    out->found_by = "hierarchy (Z up)";
-    return true;
+  std::vector<int> frames = {0};
+  for (int k = 1; k <= 8; ++k) {
+    const int f = static_cast<int>(static_cast<int64_t>(motion.frame_count - 1) * k / 8);
+    if (f != frames.back()) frames.push_back(f);
+  }
+  for (bool z_up : {false, true}) {
+    const Vec3 up = z_up ? Vec3(0.0, 0.0, 1.0) : Vec3(0.0, 1.0, 0.0);
+    for (int frame : frames) {
+      std::string why;
+      if (MapByHierarchyWithUp(motion, frame, up, out, &why)) {
+        std::string how;
+        if (z_up) how = "Z up";
+        if (frame != 0)
+          how += (how.empty() ? "" : ", ") + std::string("frame ") + std::to_string(frame);
+        if (!how.empty()) out->found_by += " (" + how + ")";
+        return true;
+      }
+      if (!z_up && frame == 0) *problem = why;
+    }
   }
   return false;
 }
@@ -909,8 +852,8 @@ bool AutoMap(const Motion& motion, JointMap* out, std::string* problem) {
     return true;
   }
   if (names.filled > 0) {
-    *problem = std::string("not a humanoid rig: by names (best match ") + names.convention->name + ", " +
-               std::to_string(names.filled) + " slots): " + name_problem +
+    *problem = std::string("not a humanoid rig: by names (best match ") + names.convention->name +
+               ", " + std::to_string(names.filled) + " slots): " + name_problem +
                "; by the hierarchy: " + hierarchy_problem;
   } else {
     *problem = "not a humanoid rig: " + hierarchy_problem;
@@ -950,9 +893,7 @@ bool SplitFields(const std::string& line, std::vector<std::string>* fields, std:
 
 }  // namespace
 
-const char* SlotName(int slot) {
-  return slot >= 0 && slot < kSlotCount ? kSlotNames[slot] : "?";
-}
+const char* SlotName(int slot) { return slot >= 0 && slot < kSlotCount ? kSlotNames[slot] : "?"; }
 
 int ParseSlotName(const std::string& name) {
   const std::string lower = LowerAscii(name);
@@ -1111,15 +1052,14 @@ JointMap ReadJointMapFile(const std::string& path, const Motion& motion) {
   for (int s = 0; s < kSlotCount; ++s) {
     if (map.joint[s] >= 0 && !slot_line.count(s)) from_auto = true;
   }
-  map.found_by = "file " + base + (from_auto && !auto_found_by.empty()
-                                       ? ", the rest by " + auto_found_by
-                                       : std::string());
+  map.found_by =
+      "file " + base +
+      (from_auto && !auto_found_by.empty() ? ", the rest by " + auto_found_by : std::string());
   int slot = -1;
   const std::string bad = MapProblem(map, skeleton, &slot);
   if (!bad.empty()) {
-    const std::string line = slot >= 0 && slot_line.count(slot)
-                                 ? ":" + std::to_string(slot_line[slot])
-                                 : std::string();
+    const std::string line =
+        slot >= 0 && slot_line.count(slot) ? ":" + std::to_string(slot_line[slot]) : std::string();
     throw Error(path + line + ": joint map: " + bad);
   }
   return map;

@@ -21,13 +21,32 @@ namespace silk {
 // fills as many of them as it has, from 1 up, without holes.
 enum Slot : int {
   kPelvis,
-  kSpine1, kSpine2, kSpine3, kSpine4, kSpine5, kSpine6,
-  kNeck1, kNeck2, kNeck3,
+  kSpine1,
+  kSpine2,
+  kSpine3,
+  kSpine4,
+  kSpine5,
+  kSpine6,
+  kNeck1,
+  kNeck2,
+  kNeck3,
   kHead,
-  kClavicleL, kUpperArmL, kForearmL, kHandL,
-  kClavicleR, kUpperArmR, kForearmR, kHandR,
-  kThighL, kShinL, kFootL, kToeL,
-  kThighR, kShinR, kFootR, kToeR,
+  kClavicleL,
+  kUpperArmL,
+  kForearmL,
+  kHandL,
+  kClavicleR,
+  kUpperArmR,
+  kForearmR,
+  kHandR,
+  kThighL,
+  kShinL,
+  kFootL,
+  kToeL,
+  kThighR,
+  kShinR,
+  kFootR,
+  kToeR,
   kSlotCount
 };
 inline constexpr int kMaxSpineSlots = 6;
@@ -45,14 +64,14 @@ bool IsRequiredSlot(int slot);
 
 struct JointMap {
   std::array<int, kSlotCount> joint;  // joint index per slot, -1 where the rig has none
-  std::string found_by;  // how: "names (Mixamo)", "hierarchy", "file map.txt", ...
+  std::string found_by;               // how: "names (Mixamo)", "hierarchy", "file map.txt", ...
   // How each filled slot was found: "name", "hierarchy", "chain" (a spine or neck joint between
   // mapped slots), "file line N"; empty for an empty slot.
   std::array<std::string, kSlotCount> slot_found_by;
 
   JointMap() { joint.fill(-1); }
-  int spine_count() const;  // spine slots filled (0 .. kMaxSpineSlots)
-  int neck_count() const;   // neck slots filled
+  int spine_count() const;             // spine slots filled (0 .. kMaxSpineSlots)
+  int neck_count() const;              // neck slots filled
   int slot_of(int joint_index) const;  // the joint's slot, -1 if unmapped
   // Joints of `skeleton` that no slot names (fingers, twist bones, props, a top root above the
   // pelvis), in joint order.
@@ -90,16 +109,24 @@ NameParts SplitJointName(const std::string& name);
 // in spine6); the rest stay unmapped. Joints between the pelvis and a thigh (CMU's LHipJoint,
 // Character Creator's CC_Base_Pelvis: the pelvis is CC_Base_Hip, which legs and spine share)
 // and a top root above the pelvis (joint_Root, RL_BoneRoot, ASF's root) stay unmapped.
-// Where names leave required slots empty, the hierarchy decides (docs/retargeting.md): the
-// pelvis is a joint with two leg chains below it (3+ joints with one child each, going down at
-// frame 0) and a chain rising (60 degrees or more) to the chest, the first joint with three or
-// more children, two of them arm chains (3+ joints, the best mirrored pair) and the largest
-// other one the neck and head (the head ends that chain). Thigh and shin are a leg chain's two
-// longest consecutive bones, upper arm and forearm an arm chain's. Left is up x forward with +Y
-// up, forward the horizontal direction from the feet to the toes (else to the feet's End
-// Sites, else the knees' bend) at frame 0. Throws a one-line silk::Error "not a humanoid rig:
-// ..." naming what is missing (no two legs, no arms, no head, a level spine) for a rig that is
-// not one; callers put the clip's name in front.
+// Where names leave required slots empty, the hierarchy decides (docs/retargeting.md), on the
+// pose of frame 0 with +Y up; where that shows no humanoid, on 8 more frames spread over the
+// clip, then the same with +Z up (found_by says "hierarchy (Z up, frame N)"). The pelvis is a
+// joint with two leg chains below it (3+ joints, each with one child but for short side
+// branches such as twist bones, going down by 40 % of their length; or two such chains where
+// a child of it parts, as below Character Creator's CC_Base_Pelvis) and a chain rising (60
+// degrees or more: a quadruped's level spine is refused) to the chest, the joint where the
+// chain ends, with three or more children: two arm chains (3+ joints, the best mirrored pair)
+// and, the largest other one, the neck and head (the head ends that chain of single
+// children, a helper at the head's own place not counted). Thigh and shin are a leg chain's
+// two longest consecutive bones; an arm chain of 4+ joints is clavicle, upper arm, forearm,
+// hand, one of 3 is upper arm, forearm, hand (clavicle, upper arm, forearm where the last
+// ends in a forearm-long End Site bone). Left is up x forward, forward the horizontal
+// direction from the feet to the toes (else to the feet's End Sites, else the knees' bend).
+// Mixamo's HeadTop_End would be taken for the head by the hierarchy (names find Mixamo).
+// Throws a one-line silk::Error "not a humanoid rig: ..." naming what is missing (no two
+// legs, no chest with arms and a head, a level spine) for a rig that is not one; callers put
+// the clip's name in front.
 JointMap FindJointMap(const Motion& motion);
 // A map file: one `rig_joint slot` pair a line (whitespace-separated; a joint name with spaces
 // in double quotes), '#' starts a comment, blank lines ignored. Slots it does not name are
