@@ -72,9 +72,9 @@ std::string JointNameOrDash(const Skeleton& skeleton, int joint) {
 void PrintJointMap(const Summary& s, std::ostringstream& out) {
   const JointMap& map = s.joint_map;
   const std::vector<int> unmapped = map.unmapped(s.skeleton);
-  out << "  joint map: " << map.found_by << "; " << s.skeleton.joint_count() - unmapped.size()
-      << " of " << s.skeleton.joint_count() << " joints mapped, spine " << map.spine_count()
-      << ", neck " << map.neck_count() << "\n";
+  const int mapped = s.skeleton.joint_count() - static_cast<int>(unmapped.size());
+  out << "  joint map: " << map.found_by << "; " << mapped << " of " << s.skeleton.joint_count()
+      << " joints mapped, spine " << map.spine_count() << ", neck " << map.neck_count() << "\n";
   for (int slot = 0; slot < kSlotCount; ++slot) {
     char line[512];
     std::snprintf(line, sizeof(line), "    %-12s %-28s %s\n", SlotName(slot),
