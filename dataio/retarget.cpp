@@ -38,7 +38,6 @@ int NextSlot(const JointMap& map, int slot) {
   switch (slot) {
     case kClavicleL: case kClavicleR: case kUpperArmL: case kUpperArmR:
     case kForearmL: case kForearmR: case kThighL: case kThighR: case kShinL: case kShinR:
-      return slot + 1;
     case kFootL: case kFootR:
       return filled(slot + 1) ? slot + 1 : -1;
     default:
@@ -171,8 +170,11 @@ RigProfile Profile(const Skeleton& skeleton, const JointMap& map,
       const Vec3 shin = at(LegSlot(kFootL, right)) - at(LegSlot(kShinL, right));
       knee[side] = thigh.cross(shin);
       knee_bend[side] = thigh.norm() * shin.norm();
+      // A rig without hands (Blender's metarig) says nothing of its elbows' hinge.
       const Vec3 upper = at(SideSlot(kForearmL, right)) - at(SideSlot(kUpperArmL, right));
-      const Vec3 fore = at(SideSlot(kHandL, right)) - at(SideSlot(kForearmL, right));
+      const Vec3 fore = joint(SideSlot(kHandL, right)) >= 0
+                            ? Vec3(at(SideSlot(kHandL, right)) - at(SideSlot(kForearmL, right)))
+                            : Vec3::Zero();
       elbow[side] = upper.cross(fore);
       elbow_bend[side] = upper.norm() * fore.norm();
     }
@@ -201,6 +203,18 @@ RigProfile Profile(const Skeleton& skeleton, const JointMap& map,
       body_sum[s] += to_local * body;
     }
   }
+  // The up axis: the signed world axis nearest the mean of feet -> head over the poses.
+  Vec3 up_sum = Vec3::Zero();
+  for (const GlobalPose& pose : poses)
+    up_sum += Unit(pose.position[joint(kHead)] -
+                   0.5 * (pose.position[joint(kFootL)] + pose.position[joint(kFootR)]));
+  int up_axis = 1;
+  for (int a = 0; a < 3; ++a)
+    if (std::abs(up_sum[a]) > std::abs(up_sum[up_axis])) up_axis = a;
+  Vec3 up = Vec3::Zero();
+  up[up_axis] = up_sum[up_axis] < 0 ? -1 : 1;
+  profile.to_y_up = up.y() < -0.5 ? Mat3(AxisRotation(0, kPi))
+                                  : Mat3(Quat::FromTwoVectors(up, Vec3::UnitY()).toRotationMatrix());
   for (int s = 0; s < kSlotCount; ++s) {
     const int j = joint(s);
     if (j < 0) continue;
@@ -349,8 +363,14 @@ Retargeter::Retargeter(RigProfile from, RigProfile to)
   }
 }
 
-GlobalPose Retargeter::Retarget(const GlobalPose& pose, const std::vector<Mat3>* undriven) const {
+GlobalPose Retargeter::Retarget(const GlobalPose& given, const std::vector<Mat3>* undriven) const {
   const Skeleton& ts = to_.skeleton;
+  // The source pose in a Y-up world; the result is turned into the target's own world below.
+  GlobalPose pose = given;
+  for (size_t j = 0; j < pose.rotation.size(); ++j) {
+    pose.rotation[j] = from_.to_y_up * given.rotation[j];
+    pose.position[j] = from_.to_y_up * given.position[j];
+  }
   const int joints = ts.joint_count();
   GlobalPose out;
   out.rotation.resize(joints);
@@ -418,6 +438,13 @@ GlobalPose Retargeter::Retarget(const GlobalPose& pose, const std::vector<Mat3>*
   const Vec3 shift = scale_ * from_hips - to_hips;
   for (int j = 0; j < joints; ++j)
     if (moves_[j]) out.position[j] += shift;
+  if (!to_.to_y_up.isIdentity()) {
+    const Mat3 from_y_up = to_.to_y_up.transpose();
+    for (int j = 0; j < joints; ++j) {
+      out.rotation[j] = from_y_up * out.rotation[j];
+      out.position[j] = from_y_up * out.position[j];
+    }
+  }
   return out;
 }
 

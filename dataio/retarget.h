@@ -12,6 +12,7 @@
 // by the smallest rotation that makes its bone point where the source bone points. Spine and
 // neck chains of different lengths are resampled along the chain. The hip centre's position is
 // scaled by the ratio of leg lengths (root height and step length), about the world origin.
+// A rig whose up axis is not +Y (Z up, say) is turned to Y up on the way and back.
 
 #include <vector>
 
@@ -36,6 +37,9 @@ struct RigProfile {
   // spine2 or the neck, ...) in the joint's local frame; zero where there is none.
   std::vector<Vec3> bone;
   double leg_length = 0;  // thigh + shin, mean of both sides (file units)
+  // The turn of the rig's world that brings its up axis (the signed world axis nearest the
+  // mean direction from the feet to the head) onto +Y: identity for a Y-up rig.
+  Mat3 to_y_up = Mat3::Identity();
 };
 
 // The profile of a rig from its own motion (up to 256 frames spread over the clip).
