@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <string>
 
 #include "dataio/reconstruct.h"
@@ -215,6 +216,16 @@ RigProfile Profile(const Skeleton& skeleton, const JointMap& map,
   up[up_axis] = up_sum[up_axis] < 0 ? -1 : 1;
   profile.to_y_up = up.y() < -0.5 ? Mat3(AxisRotation(0, kPi))
                                   : Mat3(Quat::FromTwoVectors(up, Vec3::UnitY()).toRotationMatrix());
+  std::vector<double> lowest;
+  for (const GlobalPose& pose : poses) {
+    double low = std::numeric_limits<double>::infinity();
+    for (int s : {kFootL, kFootR, kToeL, kToeR})
+      if (joint(s) >= 0) low = std::min(low, (profile.to_y_up * pose.position[joint(s)]).y());
+    lowest.push_back(low);
+  }
+  std::sort(lowest.begin(), lowest.end());
+  const double low = lowest[lowest.size() / 20];
+  if (std::abs(low) > 0.25 * profile.leg_length) profile.floor = low;
   for (int s = 0; s < kSlotCount; ++s) {
     const int j = joint(s);
     if (j < 0) continue;
@@ -435,7 +446,8 @@ GlobalPose Retargeter::Retarget(const GlobalPose& given, const std::vector<Mat3>
   const JointMap& tm = to_.map;
   const Vec3 from_hips = 0.5 * (pose.position[fm.joint[kThighL]] + pose.position[fm.joint[kThighR]]);
   const Vec3 to_hips = 0.5 * (out.position[tm.joint[kThighL]] + out.position[tm.joint[kThighR]]);
-  const Vec3 shift = scale_ * from_hips - to_hips;
+  const Vec3 floor_from(0, from_.floor, 0), floor_to(0, to_.floor, 0);
+  const Vec3 shift = scale_ * (from_hips - floor_from) + floor_to - to_hips;
   for (int j = 0; j < joints; ++j)
     if (moves_[j]) out.position[j] += shift;
   if (!to_.to_y_up.isIdentity()) {

@@ -11,7 +11,8 @@
 // orientation of the source joint's anatomical frame, G_to = G_from F_from F_to^T, and is turned
 // by the smallest rotation that makes its bone point where the source bone points. Spine and
 // neck chains of different lengths are resampled along the chain. The hip centre's position is
-// scaled by the ratio of leg lengths (root height and step length), about the world origin.
+// scaled by the ratio of leg lengths (root height and step length), about the world origin
+// on the floor.
 // A rig whose up axis is not +Y (Z up, say) is turned to Y up on the way and back.
 
 #include <vector>
@@ -40,6 +41,10 @@ struct RigProfile {
   // The turn of the rig's world that brings its up axis (the signed world axis nearest the
   // mean direction from the feet to the head) onto +Y: identity for a Y-up rig.
   Mat3 to_y_up = Mat3::Identity();
+  // The floor's height in that Y-up world: 0, unless the feet of the profiled poses stay far
+  // from y = 0 (the lowest foot or toe joint's 5th-percentile height more than a quarter of a
+  // leg away), when it is that height (a rig whose origin is its hips, say).
+  double floor = 0;
 };
 
 // The profile of a rig from its own motion (up to 256 frames spread over the clip).
