@@ -357,6 +357,56 @@ TEST_F(CliRetarget, BadInputWritesNothing) {
   EXPECT_EQ(ReadWholeFile(copy), ReadWholeFile(kBandai));
 }
 
+// silk fill on a clip of another rig: mapped onto the model's, filled, mapped back; one stderr
+// line says what was mapped, and every frame outside the gap is the input's (to the 6 decimals
+// BVH output keeps).
+TEST(CliFillThroughMap, BandaiClipThroughAPipeKeepsTheGivenFrames) {
+  const Result r = Bash("cat " + kBandai + " | silk fill - --gap 60:90 --key 75 -o -");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("mapped 21 of the input's 22 joints"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("unmapped, interpolated: joint_Root"), std::string::npos) << r.err;
+  const Motion input = ReadBvhFile(kBandai);
+  const Motion output = ParseBvh(r.out, "stdout");
+  ASSERT_EQ(output.frame_count, input.frame_count);
+  ASSERT_EQ(JointNames(output.skeleton), JointNames(input.skeleton));
+  const int channels = input.skeleton.channel_count();
+  double inside = 0;
+  for (int f = 0; f < input.frame_count; ++f) {
+    double worst = 0;
+    for (int c = 0; c < channels; ++c)
+      worst = std::max(worst, std::abs(input.frame(f)[c] - output.frame(f)[c]));
+    if (f <= 60 || f >= 90 || f == 75) {
+      EXPECT_LT(worst, 1e-5) << "frame " << f;
+    } else {
+      inside = std::max(inside, worst);
+    }
+  }
+  EXPECT_GT(inside, 1e-3);  // the gap was generated, not copied
+}
+
+TEST(CliFillThroughMap, ARigWithoutArmsIsOneErrorLineAndNoOutput) {
+  // A prop: one chain of joints, no legs or arms.
+  const std::string prop = Tmp("prop.bvh");
+  WriteFileAtomically(prop,
+                      "HIERARCHY\nROOT Base\n{\n\tOFFSET 0 0 0\n\tCHANNELS 6 Xposition "
+                      "Yposition Zposition Zrotation Xrotation Yrotation\n\tJOINT Pole\n\t{\n"
+                      "\t\tOFFSET 0 10 0\n\t\tCHANNELS 3 Zrotation Xrotation Yrotation\n"
+                      "\t\tEnd Site\n\t\t{\n\t\t\tOFFSET 0 10 0\n\t\t}\n\t}\n}\n"
+                      "MOTION\nFrames: 40\nFrame Time: 0.0333333\n" +
+                          [] {
+                            std::string lines;
+                            for (int f = 0; f < 40; ++f) lines += "0 0 0 0 0 0 0 0 0\n";
+                            return lines;
+                          }());
+  const std::string out = Tmp("prop_filled.bvh");
+  fs::remove(out);
+  const Result r = Bash("silk fill " + prop + " --gap 15:30 -o " + out);
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_EQ(test::StderrLines(r.err), 1) << r.err;
+  EXPECT_NE(r.err.find("humanoid"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(out));
+}
+
 TEST(CliRetargetHelp, HelpNamesTheOptions) {
   const Result r = Bash("silk retarget --help");
   ASSERT_EQ(r.exit_code, 0) << r.err;
