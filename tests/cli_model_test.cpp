@@ -83,17 +83,20 @@ TEST(CliModel, FeatureStreamPipeAndInfo) {
       << r.out.substr(0, 400);
 }
 
-TEST(CliModel, AnotherSkeletonIsRefusedWithOneLine) {
+// A clip of another humanoid rig fills through the joint map (docs/retargeting.md); a missing
+// model is one error line and no output.
+TEST(CliModel, AnotherRigFillsThroughTheMapAndAMissingModelIsOneLine) {
   const std::string model = TinyModel();
   const std::string out = kTmp + "bandai_filled.bvh";
   std::remove(out.c_str());
   const Result r = Bash("$SILK fill " + kData +
                         "/bandai-namco-1/dataset-1_bow_active_001.bvh --gap 20:50 --model " +
                         model + " -o " + out);
-  EXPECT_NE(r.exit_code, 0);
-  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
-  EXPECT_NE(r.err.find("silk fill: error:"), std::string::npos) << r.err;
-  EXPECT_FALSE(std::ifstream(out).good());
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("silk fill: mapped 21 of the input's 22 joints"), std::string::npos)
+      << r.err;
+  EXPECT_TRUE(std::ifstream(out).good());
+  std::remove(out.c_str());
   const Result missing = Bash("$SILK fill " + kExample + " --gap 20:50 --model " + kTmp +
                               "no-such-model.safetensors -o " + out);
   EXPECT_NE(missing.exit_code, 0);
