@@ -262,9 +262,15 @@ int Run(const Args& args) {
         throw Error(source_name + ": " + std::to_string(motion.fps()) + " fps is below the " +
                     std::to_string(static_cast<int>(kMinFramesPerSecond)) +
                     " fps silk fills at");
-      const JointMap input_map = joint_map_option == "auto"
-                                     ? FindJointMap(motion)
-                                     : ReadJointMapFile(joint_map_option, motion);
+      JointMap input_map;
+      try {
+        input_map = joint_map_option == "auto" ? FindJointMap(motion)
+                                               : ReadJointMapFile(joint_map_option, motion);
+      } catch (const Error& e) {
+        // A map file's errors name the file and line already; the clip's name the rig.
+        if (joint_map_option != "auto") throw;
+        throw Error(source_name + ": " + e.what());
+      }
       const RigProfile model_profile = ModelRigProfile(*model);
       const RigBridge bridge(ProfileOfMotion(motion, input_map), model_profile,
                              ModelFramesPerSecond(*model));

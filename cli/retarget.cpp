@@ -218,15 +218,8 @@ std::string Encode(const Motion& motion, Format format, const Target& target) {
 // The stderr line of one clip.
 std::string Describe(const Input& input, const Motion& in, const Plan& plan, const Target& target,
                      const Motion& out, const std::string& output) {
-  std::string mapping = DescribeMapping(plan.map, in.skeleton, target.profile.map,
-                                        target.profile.skeleton);
-  // DescribeMapping words it for silk fill (onto a model, unmapped joints interpolated).
-  const std::string model_word = "onto the model's";
-  if (const size_t at = mapping.find(model_word); at != std::string::npos)
-    mapping.replace(at, model_word.size(), "onto the target's");
-  const std::string interpolated = "unmapped, interpolated:";
-  if (const size_t at = mapping.find(interpolated); at != std::string::npos)
-    mapping.replace(at, interpolated.size(), "unmapped, dropped:");
+  const std::string mapping = DescribeMapping(plan.map, in.skeleton, target.profile.map,
+                                              target.profile.skeleton, "target", "dropped");
   return input.name + ": " + mapping + "; scale " + Number(plan.retargeter->scale()) + "; " +
          std::to_string(in.frame_count) + " frames at " + FpsText(in.fps()) + " -> " +
          std::to_string(out.frame_count) + " at " + FpsText(out.fps()) + "; wrote " +

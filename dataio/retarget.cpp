@@ -515,12 +515,12 @@ Motion ResampleMotion(const Motion& motion, double fps) {
     throw Error("retarget: " + std::to_string(fps) + " fps is below the " +
                 std::to_string(static_cast<int>(kMinFramesPerSecond)) + " fps silk works with");
   const double step = motion.fps() / fps;  // source frames per output frame
+  // Frame rates that differ by rounding alone (LaFAN1's 0.033333 s against 30 fps) keep every
+  // frame: the last sample may fall a thousandth of a frame beyond the clip and is clamped.
+  const int count = static_cast<int>(std::floor((motion.frame_count - 1) / step + 1e-3)) + 1;
   std::vector<double> positions;
-  for (int k = 0;; ++k) {
-    const double x = k * step;
-    if (x > motion.frame_count - 1 + 1e-6) break;
-    positions.push_back(std::min(x, static_cast<double>(motion.frame_count - 1)));
-  }
+  for (int k = 0; k < count; ++k)
+    positions.push_back(std::min(k * step, static_cast<double>(motion.frame_count - 1)));
   return SampleMotion(motion, positions, 1.0 / fps);
 }
 

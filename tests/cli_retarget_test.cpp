@@ -154,10 +154,10 @@ TEST_F(CliRetarget, BandaiNamcoOntoLafanTake) {
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_TRUE(r.out.empty());
   EXPECT_EQ(test::StderrLines(r.err), 1) << r.err;
-  EXPECT_NE(r.err.find("mapped 21 of the input's 22 joints (names (Bandai Namco))"),
+  EXPECT_NE(r.err.find("mapped 21 of the input's 22 joints onto the target's 22 (input: names (Bandai Namco)"),
             std::string::npos)
       << r.err;
-  EXPECT_NE(r.err.find("onto the target's 22 (names (LaFAN1))"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("; target: names (LaFAN1))"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("joint_Root"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("195 frames at 30 fps -> 195 at 30 fps"), std::string::npos) << r.err;
 
@@ -202,7 +202,7 @@ TEST_F(CliRetarget, Cmu120FpsOntoTheModelIsResampledTo30Fps) {
   const Result r = Bash("silk retarget " + kCmu120 + " --to " + kModel + " -o " + out);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_EQ(test::StderrLines(r.err), 1) << r.err;
-  EXPECT_NE(r.err.find("(names (CMU ASF))"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("(input: names (CMU ASF)"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("644 frames at 120 fps -> 161 at 30 fps"), std::string::npos) << r.err;
   const Motion in = ReadBvhFile(kCmu120);
   const Motion got = ReadBvhFile(out);

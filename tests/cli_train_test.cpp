@@ -613,12 +613,22 @@ TEST(CliTrain, BadDataFailsWithOneLineNamingTheFile) {
   fs::create_directories(empty);
   ExpectCleanFailure(empty, {empty}, "bad-empty");
 
+  // A file of another rig is retargeted onto the first file's skeleton (the next test); one that
+  // is not a humanoid cannot be, and is named.
   const std::string mixed = kTmp + "mixed-folder";
   fs::remove_all(mixed);
   fs::create_directories(mixed);
-  fs::copy_file(kWalk, mixed + "/walk4_subject1.bvh");
-  fs::copy_file(kBandai, mixed + "/dataset-1_bow_active_001.bvh");
-  ExpectCleanFailure(mixed, {"walk4_subject1.bvh", "dataset-1_bow_active_001.bvh"}, "bad-mixed");
+  fs::copy_file(kWalk, mixed + "/a_walk4_subject1.bvh");
+  {
+    std::string prop =
+        "HIERARCHY\nROOT Base\n{\n\tOFFSET 0 0 0\n\tCHANNELS 6 Xposition Yposition Zposition "
+        "Zrotation Xrotation Yrotation\n\tJOINT Pole\n\t{\n\t\tOFFSET 0 10 0\n\t\tCHANNELS 3 "
+        "Zrotation Xrotation Yrotation\n\t\tEnd Site\n\t\t{\n\t\t\tOFFSET 0 10 0\n\t\t}\n\t}\n}\n"
+        "MOTION\nFrames: 80\nFrame Time: 0.0333333\n";
+    for (int f = 0; f < 80; ++f) prop += "0 0 0 0 0 0 0 0 0\n";
+    std::ofstream(mixed + "/b_prop.bvh", std::ios::binary) << prop;
+  }
+  ExpectCleanFailure(mixed, {"b_prop.bvh", "humanoid"}, "bad-mixed");
 
   const std::string corrupt = kTmp + "corrupt-folder";
   fs::remove_all(corrupt);
@@ -631,6 +641,19 @@ TEST(CliTrain, BadDataFailsWithOneLineNamingTheFile) {
         << bytes.substr(0, bytes.size() / 2);
   }
   ExpectCleanFailure(corrupt, {"b_truncated.bvh"}, "bad-corrupt");
+}
+
+TEST(CliTrain, FilesOfAnotherRigAreRetargetedOntoTheFirstFilesSkeleton) {
+  const std::string model = FreshModel("other-rig");
+  const Result r = Silk("train --data " + kWalk + " " + kBandai +
+                            " --preset tiny --batch 4 --steps 2 -o " + model,
+                        "other-rig");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("2 files"), std::string::npos) << r.err;
+  const nlohmann::json joints = LoadModelFile(model).meta.skeleton.at("joints");
+  ASSERT_EQ(joints.size(), 22u);
+  EXPECT_EQ(joints[0].at("name"), "Hips");  // LaFAN1's, the first file's
+  EXPECT_EQ(joints[1].at("name"), "LeftUpLeg");
 }
 
 TEST(CliTrain, BadIntervalsFailWithOneLine) {

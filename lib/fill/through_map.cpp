@@ -218,16 +218,17 @@ void FillMotionThroughMap(Motion* motion, const RigBridge& bridge, const Feature
 }
 
 std::string DescribeMapping(const JointMap& input_map, const Skeleton& input,
-                            const JointMap& model_map, const Skeleton& model) {
+                            const JointMap& model_map, const Skeleton& model,
+                            const std::string& other, const std::string& unmapped_fate) {
   int mapped = 0;
   for (int s = 0; s < kSlotCount; ++s) mapped += input_map.joint[s] >= 0 ? 1 : 0;
   const std::vector<int> unmapped = input_map.unmapped(input);
   std::string text = "mapped " + std::to_string(mapped) + " of the input's " +
-                     std::to_string(input.joint_count()) + " joints (" + input_map.found_by +
-                     ") onto the model's " + std::to_string(model.joint_count()) + " (" +
-                     model_map.found_by + ")";
+                     std::to_string(input.joint_count()) + " joints onto the " + other + "'s " +
+                     std::to_string(model.joint_count()) + " (input: " + input_map.found_by +
+                     "; " + other + ": " + model_map.found_by + ")";
   if (!unmapped.empty()) {
-    text += "; unmapped, interpolated: ";
+    text += "; unmapped, " + unmapped_fate + ": ";
     const size_t shown = std::min<size_t>(unmapped.size(), 6);
     for (size_t i = 0; i < shown; ++i)
       text += (i ? ", " : "") + input.joints[unmapped[i]].name;

@@ -61,7 +61,11 @@ void FillMotionThroughMap(Motion* motion, const RigBridge& bridge, const Feature
 
 // "mapped 21 joints of rig (Bandai Namco names) onto the model's 22; unmapped: joint_Root" —
 // the stderr line of `silk fill` and `silk eval`.
+// `other` names the other side ("model", "target") and `unmapped` what becomes of the input's
+// unmapped joints ("interpolated", "dropped").
 std::string DescribeMapping(const JointMap& input_map, const Skeleton& input,
-                            const JointMap& model_map, const Skeleton& model);
+                            const JointMap& model_map, const Skeleton& model,
+                            const std::string& other = "model",
+                            const std::string& unmapped = "interpolated");
 
 }  // namespace silk
