@@ -124,14 +124,7 @@ Target LoadTarget(const std::string& path) {
                 (bytes.empty() ? ": the file is empty" : ""));
   target.model = true;
   const ModelFile file = ParseModelFile(bytes, path);
-  const nlohmann::json& layout = file.meta.feature_layout;
-  try {
-    target.model_rig.pelvis = layout.at("pelvis").get<int>();
-    target.model_rig.forward = ParseForwardAxis(layout.at("forward_axis").get<std::string>());
-  } catch (const nlohmann::json::exception& e) {
-    throw Error(path + ": the feature layout lacks the pelvis or forward axis (" + e.what() +
-                ")");
-  }
+  target.model_rig = ModelFeatureRigOf(file, path);
   try {
     target.profile = ModelRigProfile(file, path);
   } catch (const Error& e) {

@@ -33,6 +33,8 @@ const std::string kLafan = std::string(SILK_SHARED_DATA) + "/lafan1/";
 const std::string kWalk = kLafan + "walk4_subject1.bvh";
 const std::string kDance = kLafan + "dance1_subject1.bvh";
 const std::string kPush = kLafan + "push1_subject2.bvh";
+const std::string kBandai2 =
+    std::string(SILK_SHARED_DATA) + "/bandai-namco-1/dataset-1_walk_normal_001.bvh";
 const std::string kBandai =
     std::string(SILK_SHARED_DATA) + "/bandai-namco-1/dataset-1_bow_active_001.bvh";
 const std::string kTmp = std::string(SILK_TEST_TMP) + "/cli_train/";
@@ -654,6 +656,29 @@ TEST(CliTrain, FilesOfAnotherRigAreRetargetedOntoTheFirstFilesSkeleton) {
   ASSERT_EQ(joints.size(), 22u);
   EXPECT_EQ(joints[0].at("name"), "Hips");  // LaFAN1's, the first file's
   EXPECT_EQ(joints[1].at("name"), "LeftUpLeg");
+}
+
+TEST(CliTrain, AFineTuneRetargetsFilesOfAnotherRigOntoTheModelsSkeleton) {
+  const std::string base = FreshModel("other-rig-base");
+  Result r = Silk("train --data " + kWalk + " " + kDance +
+                      " --preset tiny --batch 4 --steps 2 -o " + base,
+                  "other-rig-base");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string tuned = FreshModel("other-rig-tuned");
+  r = Silk("train --data " + kBandai + " --init-from " + base +
+               " --batch 4 --steps 3 --validation-takes walk4_subject1 -o " + tuned,
+           "other-rig-tuned");
+  // The Bandai clip alone is the training take; walk4_subject1 is not among the files.
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.err.find("walk4_subject1"), std::string::npos) << r.err;
+  r = Silk("train --data " + kBandai + " " + kBandai2 + " --init-from " + base +
+               " --batch 4 --steps 3 --validation-takes dataset-1_walk_normal_001 -o " + tuned,
+           "other-rig-tuned");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const nlohmann::json joints = LoadModelFile(tuned).meta.skeleton.at("joints");
+  ASSERT_EQ(joints.size(), 22u);
+  EXPECT_EQ(joints[0].at("name"), "Hips");  // the model's, not Bandai Namco's joint_Root
+  EXPECT_EQ(LoadModelFile(tuned).meta.training_step, 3);
 }
 
 TEST(CliTrain, BadIntervalsFailWithOneLine) {

@@ -249,7 +249,9 @@ TEST(FillThroughMapReal, AMixamoRigOfALafanTakeFillsLikeTheTake) {
   for (int f = 0; f < rig.frame_count; ++f) {
     bool inside = false;
     for (const Gap& gap : gaps) inside = inside || (f > gap.a && f < gap.b);
-    if (!inside) ASSERT_TRUE(SameFrame(rig, mapped, f)) << "frame " << f;
+    if (!inside) {
+      ASSERT_TRUE(SameFrame(rig, mapped, f)) << "frame " << f;
+    }
   }
 }
 
@@ -273,7 +275,9 @@ TEST(FillThroughMapReal, EveryOtherRigClipFillsWithItsGivenFramesKept) {
     Motion interp = motion;
     InterpolateMotionGaps(&interp, gaps);
     for (int f = 0; f < motion.frame_count; ++f)
-      if (f <= a || f >= b) ASSERT_TRUE(SameFrame(motion, filled, f)) << path << " frame " << f;
+      if (f <= a || f >= b) {
+        ASSERT_TRUE(SameFrame(motion, filled, f)) << path << " frame " << f;
+      }
     // The fill meets the given frames without a jump: its first and last steps are within
     // three times the largest step of the clip's own motion (a standing idle's fill moves more
     // than the idle itself).

@@ -16,21 +16,14 @@ Inbetweener::Inbetweener(const std::string& model_path, const std::string& devic
   norm_ = NormalisationOf(file_);
   options_ = DataOptionsOf(file_.meta);
   CheckDataOptions(options_);
-  const nlohmann::json& layout = file_.meta.feature_layout;
-  try {
-    rig_.pelvis = layout.at("pelvis").get<int>();
-    rig_.forward = ParseForwardAxis(layout.at("forward_axis").get<std::string>());
-  } catch (const nlohmann::json::exception& e) {
-    throw Error(model_path + ": the feature layout lacks the pelvis or forward axis (" + e.what() +
-                ")");
-  }
+  rig_ = ModelFeatureRigOf(file_, model_path);
   try {
     for (const nlohmann::json& joint : file_.meta.skeleton.at("joints"))
       parents_.push_back(joint.at("parent").get<int>());
   } catch (const nlohmann::json::exception& e) {
     throw Error(model_path + ": the skeleton lacks joint parents (" + e.what() + ")");
   }
-  skeleton_ = SkeletonOfJson(file_.meta.skeleton, model_path);
+  skeleton_ = ModelSkeletonOf(file_, model_path);
   const ModelConfig config = ConfigOf(file_.meta);
   CheckWeightsFit(config, file_.tensors, model_path);  // before anything is allocated
   rt_ = std::make_unique<cl::Runtime>(device);

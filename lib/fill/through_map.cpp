@@ -15,35 +15,8 @@
 
 namespace silk {
 
-RigProfile ModelRigProfile(const ModelFile& file, const std::string& path) {
-  const Skeleton skeleton = SkeletonOfJson(file.meta.skeleton, path);
-  if (DataOptionsOf(file.meta).pose_space != PoseSpace::kRoot)
-    throw Error(path + ": a model trained with --pose-space local cannot fill clips of other rigs");
-  const int joints = skeleton.joint_count();
-  const std::vector<double> mean = NormalisationOf(file).input_mean;
-  if (static_cast<int>(mean.size()) < PoseSize(joints))
-    throw Error(path + ": its input statistics are shorter than one pose");
-  std::vector<double> pose(mean.begin(), mean.begin() + PoseSize(joints));
-  pose[0] = pose[1] = 0;  // the mean pose at the origin, facing +X
-  pose[2] = 1;
-  pose[3] = 0;
-  Motion still;
-  still.skeleton = skeleton;
-  still.frame_count = 1;
-  still.values.assign(skeleton.channel_count(), 0.0);
-  const JointMap map = FindJointMap(still);
-  return ProfileOfPoses(skeleton, map, {GlobalPoseOfFeatures(pose.data(), joints)});
-}
-
 RigProfile ModelRigProfile(const Inbetweener& model) {
   return ModelRigProfile(model.model_file(), model.path());
-}
-
-double ModelFramesPerSecond(const ModelFile& file) {
-  const nlohmann::json& options = file.meta.training_options;
-  if (options.is_object() && options.contains("fps") && options["fps"].is_number())
-    return options["fps"].get<double>();
-  return 30.0;
 }
 
 double ModelFramesPerSecond(const Inbetweener& model) {

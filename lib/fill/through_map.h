@@ -15,20 +15,15 @@
 #include "dataio/joint_map.h"
 #include "dataio/retarget.h"
 #include "dataio/skeleton.h"
+#include "lib/model/model_io.h"
 #include "lib/windows/gaps.h"
 
 namespace silk {
 
 class Inbetweener;
-struct ModelFile;
 
-// The model's rig, profiled from its mean pose (the pose part of its input statistics); the
-// file's own, without an OpenCL device. Throws silk::Error naming `path` for a model whose
-// poses are not root-space.
-RigProfile ModelRigProfile(const ModelFile& file, const std::string& path);
+// ModelRigProfile and ModelFramesPerSecond (lib/model/model_io.h) of a loaded model.
 RigProfile ModelRigProfile(const Inbetweener& model);
-// The frame rate the model was trained at (its training options' "fps", else 30).
-double ModelFramesPerSecond(const ModelFile& file);
 double ModelFramesPerSecond(const Inbetweener& model);
 
 // One input rig and one model rig, both ways.

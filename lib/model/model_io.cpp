@@ -1,5 +1,7 @@
 #include "lib/model/model_io.h"
 
+#include "dataio/features.h"
+#include "dataio/joint_map.h"
 #include "lib/util/error.h"
 
 namespace silk {
@@ -110,6 +112,48 @@ DataOptions DataOptionsOf(const ModelMetadata& meta) {
   if (meta.training_options.contains("window_offset"))
     options.window_offset = meta.training_options["window_offset"].get<int>();
   return options;
+}
+
+Skeleton ModelSkeletonOf(const ModelFile& file, const std::string& path) {
+  return SkeletonOfJson(file.meta.skeleton, path);
+}
+
+FeatureRig ModelFeatureRigOf(const ModelFile& file, const std::string& path) {
+  FeatureRig rig;
+  try {
+    rig.pelvis = file.meta.feature_layout.at("pelvis").get<int>();
+    rig.forward = ParseForwardAxis(file.meta.feature_layout.at("forward_axis").get<std::string>());
+  } catch (const nlohmann::json::exception& e) {
+    throw Error(path + ": the feature layout lacks the pelvis or forward axis (" + e.what() + ")");
+  }
+  return rig;
+}
+
+RigProfile ModelRigProfile(const ModelFile& file, const std::string& path) {
+  const Skeleton skeleton = ModelSkeletonOf(file, path);
+  if (DataOptionsOf(file.meta).pose_space != PoseSpace::kRoot)
+    throw Error(path + ": a model trained with --pose-space local cannot fill clips of other rigs");
+  const int joints = skeleton.joint_count();
+  const std::vector<double> mean = NormalisationOf(file).input_mean;
+  if (static_cast<int>(mean.size()) < PoseSize(joints))
+    throw Error(path + ": its input statistics are shorter than one pose");
+  std::vector<double> pose(mean.begin(), mean.begin() + PoseSize(joints));
+  pose[0] = pose[1] = 0;  // the mean pose at the origin, facing +X
+  pose[2] = 1;
+  pose[3] = 0;
+  Motion still;
+  still.skeleton = skeleton;
+  still.frame_count = 1;
+  still.values.assign(skeleton.channel_count(), 0.0);
+  const JointMap map = FindJointMap(still);
+  return ProfileOfPoses(skeleton, map, {GlobalPoseOfFeatures(pose.data(), joints)});
+}
+
+double ModelFramesPerSecond(const ModelFile& file) {
+  const nlohmann::json& options = file.meta.training_options;
+  if (options.is_object() && options.contains("fps") && options["fps"].is_number())
+    return options["fps"].get<double>();
+  return 30.0;
 }
 
 }  // namespace silk

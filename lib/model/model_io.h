@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "dataio/retarget.h"
 #include "lib/model/model_file.h"
 #include "lib/model/silk_model.h"
 #include "lib/windows/layout.h"
@@ -30,5 +31,15 @@ void CheckWeightsFit(const ModelConfig& config, const std::map<std::string, Host
 // The data options recorded in the feature layout (pose space, velocity, fill, keypos, offset);
 // a missing key means the default of DataOptions.
 DataOptions DataOptionsOf(const ModelMetadata& meta);
+
+// The skeleton the model was trained on and the rig its features use (pelvis, forward axis).
+Skeleton ModelSkeletonOf(const ModelFile& file, const std::string& path);
+FeatureRig ModelFeatureRigOf(const ModelFile& file, const std::string& path);
+// The model's rig for retargeting (dataio/retarget.h), profiled from its mean pose (the pose
+// part of its input statistics), without an OpenCL device. Throws silk::Error naming `path` for
+// a model whose poses are not root-space.
+RigProfile ModelRigProfile(const ModelFile& file, const std::string& path);
+// The frame rate the model was trained at (its training options' "fps", else 30).
+double ModelFramesPerSecond(const ModelFile& file);
 
 }  // namespace silk

@@ -65,25 +65,17 @@ std::string FeatureOptionsKey(const DataOptions& options) {
   return std::string(kCacheVersion) + "|pose_space=" + ToString(options.pose_space);
 }
 
-// The skeleton being trained (the first file's), for files of other rigs.
-struct RetargetTarget {
-  Skeleton skeleton;
-  FeatureRig rig;
-  double fps = 30;
-  RigProfile profile;
-};
-
 // `trained`: nullptr for the first file; a file of another skeleton is retargeted onto
 // `target_of()` (at its frame rate), a file of the same one is read as it is.
 FeatureClip FeaturesOfBvh(const std::string& path, const std::string& bytes,
                           const Skeleton* trained,
-                          const std::function<const RetargetTarget*()>& target_of) {
+                          const std::function<const TrainingSkeleton*()>& target_of) {
   Motion motion = ParseBvh(bytes, path);
   if (motion.frame_count < 1) throw Error(path + ": the BVH has no frames");
   CheckUtf8Names(motion.skeleton, path);  // the cache and the model file store them as JSON
   FeatureClip clip;
   if (trained && !SameJointTree(motion.skeleton, *trained)) {
-    const RetargetTarget* target = target_of();
+    const TrainingSkeleton* target = target_of();
     try {
       if (!(motion.fps() >= kMinFramesPerSecond))
         throw Error(std::to_string(motion.fps()) + " fps is below the " +
@@ -166,21 +158,35 @@ std::vector<std::string> SelectBvhFiles(const std::vector<std::string>& paths,
 namespace {
 
 // LoadTrainingCorpus's work once the cache folder exists.
+// A key of a rig profile's numbers (what retargeting onto it depends on).
+uint64_t ProfileKey(const RigProfile& profile) {
+  uint64_t key = Fnv1a64("rig-profile", 11);
+  for (const std::vector<Mat3>* part : {&profile.anatomical, &profile.neutral_rotation})
+    for (const Mat3& m : *part) key = Fnv1a64(m.data(), sizeof(double) * 9, key);
+  for (const Vec3& v : profile.bone) key = Fnv1a64(v.data(), sizeof(double) * 3, key);
+  key = Fnv1a64(&profile.leg_length, sizeof(double), key);
+  key = Fnv1a64(&profile.floor, sizeof(double), key);
+  return Fnv1a64(profile.to_y_up.data(), sizeof(double) * 9, key);
+}
+
 TrainingCorpus LoadTakes(const std::vector<std::string>& bvh_files, const std::string& cache_dir,
-                         const DataOptions& options, CorpusLoadStats* stats) {
+                         const DataOptions& options, CorpusLoadStats* stats,
+                         const TrainingSkeleton* onto) {
   const auto started = std::chrono::steady_clock::now();
   const std::string options_key = FeatureOptionsKey(options);
   CorpusLoadStats counts;
   TrainingCorpus corpus;
   double first_frame_time = 0;
   uint64_t first_key = 0;  // of the first file's bytes: a retargeted file's entry depends on it
-  std::unique_ptr<RetargetTarget> target;  // profiled from the first file when first needed
-  auto target_of_first = [&]() -> const RetargetTarget* {
+  std::unique_ptr<TrainingSkeleton> target;  // profiled from the first file when first needed
+  const uint64_t onto_key = onto ? ProfileKey(onto->profile) : 0;
+  auto target_of_first = [&]() -> const TrainingSkeleton* {
+    if (onto) return onto;
     if (corpus.takes.empty()) return nullptr;
     if (!target) {
       const std::string& first = corpus.takes.front().path;
       const Motion motion = ReadBvhFile(first);
-      target = std::make_unique<RetargetTarget>();
+      target = std::make_unique<TrainingSkeleton>();
       target->skeleton = corpus.skeleton;
       target->rig = corpus.rig;
       target->fps = 1.0 / first_frame_time;
@@ -198,7 +204,10 @@ TrainingCorpus LoadTakes(const std::vector<std::string>& bvh_files, const std::s
     uint64_t key = Fnv1a64(bytes.data(), bytes.size());
     if (corpus.takes.empty()) first_key = key;
     key = Fnv1a64(options_key.data(), options_key.size(), key);
-    if (!corpus.takes.empty()) key = Fnv1a64(&first_key, sizeof(first_key), key);
+    if (onto)
+      key = Fnv1a64(&onto_key, sizeof(onto_key), key);
+    else if (!corpus.takes.empty())
+      key = Fnv1a64(&first_key, sizeof(first_key), key);
     const std::string cache_path =
         cache_dir.empty()
             ? std::string()
@@ -219,8 +228,10 @@ TrainingCorpus LoadTakes(const std::vector<std::string>& bvh_files, const std::s
     if (cached) {
       ++counts.from_cache;
     } else {
-      FeatureClip fresh = FeaturesOfBvh(
-          path, bytes, corpus.takes.empty() ? nullptr : &corpus.skeleton, target_of_first);
+      const Skeleton* trained = onto                  ? &onto->skeleton
+                                : corpus.takes.empty() ? nullptr
+                                                       : &corpus.skeleton;
+      FeatureClip fresh = FeaturesOfBvh(path, bytes, trained, target_of_first);
       std::string stream = FormatFeatureStream(fresh);
       if (!cache_path.empty()) WriteFileAtomically(cache_path, stream);
       // Read back through the same code as a cache hit: float32 values either way.
@@ -271,9 +282,23 @@ TrainingCorpus LoadTakes(const std::vector<std::string>& bvh_files, const std::s
 
 }  // namespace
 
+TrainingSkeleton TrainingSkeletonOfFile(const std::string& path) {
+  const Motion motion = ReadBvhFile(path);
+  TrainingSkeleton skeleton;
+  skeleton.skeleton = motion.skeleton;
+  skeleton.fps = motion.fps();
+  try {
+    skeleton.rig = DetectFeatureRig(motion);
+    skeleton.profile = ProfileOfMotion(motion, FindJointMap(motion));
+  } catch (const Error& e) {
+    throw Error(path + " (the skeleton being trained): " + e.what());
+  }
+  return skeleton;
+}
+
 TrainingCorpus LoadTrainingCorpus(const std::vector<std::string>& bvh_files,
                                   const std::string& cache_dir, const DataOptions& options,
-                                  CorpusLoadStats* stats) {
+                                  CorpusLoadStats* stats, const TrainingSkeleton* onto) {
   CheckDataOptions(options);
   if (bvh_files.empty()) throw Error("no BVH files to load");
   bool created_cache_dir = false;
@@ -283,7 +308,7 @@ TrainingCorpus LoadTrainingCorpus(const std::vector<std::string>& bvh_files,
     if (error) throw Error("cannot create cache folder " + cache_dir + ": " + error.message());
   }
   try {
-    return LoadTakes(bvh_files, cache_dir, options, stats);
+    return LoadTakes(bvh_files, cache_dir, options, stats, onto);
   } catch (...) {
     // A failed first run leaves no empty M.cache/ behind. A folder holding entries stays: they
     // are valid features, reused by the next run (fs::remove leaves a non-empty folder alone).

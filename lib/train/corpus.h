@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "dataio/features.h"
+#include "dataio/retarget.h"
 #include "dataio/skeleton.h"
 #include "lib/windows/layout.h"
 #include "lib/windows/subjects.h"
@@ -59,9 +60,23 @@ struct CorpusLoadStats {
 // the BVH bytes, the feature options and the cache format version. A damaged cache entry is
 // recomputed (with a warning on stderr). Throws silk::Error naming the file for a corrupt BVH
 // and naming both files for a skeleton (joint names / parents) or rig mismatch.
+//
+// Files of another skeleton than the one trained (the first file's, or `onto`'s) are mapped
+// (FindJointMap), resampled to its frame rate and retargeted onto it (docs/retargeting.md); their
+// cache key includes the first file's bytes, or `onto`'s profile.
+struct TrainingSkeleton {
+  Skeleton skeleton;
+  FeatureRig rig;
+  double fps = 30;
+  RigProfile profile;
+};
+// The skeleton, rig, frame rate and rig profile of one BVH file (e.g. the first of a run, for
+// MPI ranks that each load a share of the files).
+TrainingSkeleton TrainingSkeletonOfFile(const std::string& path);
 TrainingCorpus LoadTrainingCorpus(const std::vector<std::string>& bvh_files,
                                   const std::string& cache_dir, const DataOptions& options,
-                                  CorpusLoadStats* stats = nullptr);
+                                  CorpusLoadStats* stats = nullptr,
+                                  const TrainingSkeleton* onto = nullptr);
 // ---- Split and windows ----
 
 // Validation takes held out from the training files: `names` (file names without ".bvh");

@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <memory>
 #include <optional>
 #include <sstream>
 #include <string_view>
@@ -355,16 +356,30 @@ void TrainingRun::CheckOptions() const {
 void TrainingRun::LoadData() {
   data_start_ = Clock::now();
   files_ = SelectBvhFiles(o_.data, o_.subjects);
+  // Files of other rigs are retargeted onto the fine-tuned model's skeleton, else onto the first
+  // file's (which every MPI rank must take the same, whatever its share of the files).
+  std::unique_ptr<TrainingSkeleton> onto;
+  if (init_) {
+    onto = std::make_unique<TrainingSkeleton>();
+    onto->skeleton = ModelSkeletonOf(*init_, o_.init_from);
+    onto->rig = ModelFeatureRigOf(*init_, o_.init_from);
+    onto->fps = ModelFramesPerSecond(*init_);
+    onto->profile = ModelRigProfile(*init_, o_.init_from);
+  } else if (group_.distributed()) {
+    onto = std::make_unique<TrainingSkeleton>(TrainingSkeletonOfFile(files_.front()));
+  }
   if (group_.distributed()) {
     // Each rank first fills the feature cache for its share of the files (entries are written
     // atomically), so that every file is parsed once, in parallel; then all load from the cache.
     std::vector<std::string> share;
     for (size_t i = group_.rank(); i < files_.size(); i += group_.size())
       share.push_back(files_[i]);
-    if (!share.empty()) LoadTrainingCorpus(share, CachePathOf(o_.out), o_.data_options);
+    if (!share.empty())
+      LoadTrainingCorpus(share, CachePathOf(o_.out), o_.data_options, nullptr, onto.get());
     group_.Agree("");
   }
-  corpus_ = LoadTrainingCorpus(files_, CachePathOf(o_.out), o_.data_options, &load_stats_);
+  corpus_ =
+      LoadTrainingCorpus(files_, CachePathOf(o_.out), o_.data_options, &load_stats_, onto.get());
   split_ = SplitTakes(corpus_, o_.validation_takes);
   if (const std::optional<MirrorMap> map = MirrorMapOfThisRun()) {
     mirror_ = true;
