@@ -418,7 +418,24 @@ GlobalPose Retargeter::Retarget(const GlobalPose& given, const std::vector<Mat3>
             *orientation = world_frame(a);
           }
         }
-        if (position) *position = (1 - w) * pose.position[a] + w * pose.position[b];
+        if (position) {
+          // A cubic Hermite curve through the chain's points (tangents by finite differences
+          // over the fractions), so that a chain resampled there and back keeps its bend
+          // better than the straight segments between its joints would.
+          auto point = [&](int q) {
+            return pose.position[q < n ? plan.from_joints[q] : plan.from_end];
+          };
+          auto fraction = [&](int q) { return q < n ? plan.from_fraction[q] : 1.0; };
+          auto tangent = [&](int q) -> Vec3 {
+            const int lo = std::max(q - 1, 0), hi = std::min(q + 1, n);
+            const double du = fraction(hi) - fraction(lo);
+            return du > 0 ? Vec3((point(hi) - point(lo)) / du) : Vec3::Zero();
+          };
+          const double h = stop - start;
+          const double w2 = w * w, w3 = w2 * w;
+          *position = (2 * w3 - 3 * w2 + 1) * point(k) + (w3 - 2 * w2 + w) * h * tangent(k) +
+                      (-2 * w3 + 3 * w2) * point(k + 1) + (w3 - w2) * h * tangent(k + 1);
+        }
       };
       Mat3 orientation;
       Vec3 here, next;

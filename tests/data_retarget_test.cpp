@@ -56,7 +56,7 @@ double AngleDegrees(const Vec3& a, const Vec3& b) {
 struct RoundTrip {
   double angle_sum = 0, angle_max = 0, root_max = 0;
   double spine_max = 0, limb_max = 0;  // the spine chain's bones; every other bone
-  long bones = 0;
+  long bones = 0, over_5 = 0;              // bones, and those turned by more than 5 degrees
   void Add(const Motion& motion, const RigProfile& own, const RigProfile& other, int step) {
     const Retargeter there(own, other), back(other, own);
     const JointMap& map = own.map;
@@ -81,6 +81,7 @@ struct RoundTrip {
                                           trip.position[b] - trip.position[a]);
         angle_sum += angle;
         angle_max = std::max(angle_max, angle);
+        over_5 += angle > 5 ? 1 : 0;
         if (from >= kSpine1 && from < kSpine1 + kMaxSpineSlots)
           spine_max = std::max(spine_max, angle);
         else
@@ -107,13 +108,15 @@ TEST(RetargetReal, LafanToBandaiAndBackKeepsBoneDirectionsAndTheRootPath) {
     ++takes;
   }
   std::printf("LaFAN1 -> Bandai -> LaFAN1, %d takes: bone directions mean %.4f, worst %.4f deg "
-              "(limbs and neck %.4f, spine %.4f); root path worst %.5f cm\n", takes, trip.mean(),
-              trip.angle_max, trip.limb_max, trip.spine_max, trip.root_max);
+              "(limbs and neck %.4f, spine %.4f); %ld of %ld bones over 5 deg; root path worst %.5f cm\n",
+              takes, trip.mean(), trip.angle_max, trip.limb_max, trip.spine_max, trip.over_5,
+              trip.bones, trip.root_max);
   EXPECT_EQ(takes, 27);
   EXPECT_LT(trip.mean(), 1.0);
   EXPECT_LT(trip.limb_max, 5.0);
-  // Three spine joints through Bandai's two and back: the middle one's bend is not kept.
-  EXPECT_LT(trip.spine_max, 12.0);
+  // Three spine joints through Bandai's two and back: a sharp bend of the middle one is not
+  // kept whole (the chain is resampled along a smooth curve through its joints).
+  EXPECT_LT(trip.spine_max, 7.0);
   EXPECT_LT(trip.root_max, 1.0);
 }
 
@@ -127,12 +130,13 @@ TEST(RetargetReal, BandaiToLafanAndBackKeepsBoneDirectionsAndTheRootPath) {
     ++clips;
   }
   std::printf("Bandai -> LaFAN1 -> Bandai, %d clips: bone directions mean %.4f, worst %.4f deg "
-              "(limbs and neck %.4f, spine %.4f); root path worst %.5f cm\n", clips, trip.mean(),
-              trip.angle_max, trip.limb_max, trip.spine_max, trip.root_max);
+              "(limbs and neck %.4f, spine %.4f); %ld of %ld bones over 5 deg; root path worst %.5f cm\n",
+              clips, trip.mean(), trip.angle_max, trip.limb_max, trip.spine_max, trip.over_5,
+              trip.bones, trip.root_max);
   EXPECT_EQ(clips, 174);
   EXPECT_LT(trip.mean(), 1.0);
   EXPECT_LT(trip.limb_max, 5.0);
-  EXPECT_LT(trip.spine_max, 8.0);
+  EXPECT_LT(trip.spine_max, 2.0);
   EXPECT_LT(trip.root_max, 1.0);
 }
 
