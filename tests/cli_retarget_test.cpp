@@ -407,6 +407,27 @@ TEST(CliFillThroughMap, ARigWithoutArmsIsOneErrorLineAndNoOutput) {
   EXPECT_FALSE(fs::exists(out));
 }
 
+TEST(CliFillThroughMap, AClipBelowTenFramesASecondIsOneErrorLineAndNoOutput) {
+  // The Bandai Namco clip declared at 5 fps (Frame Time 0.2).
+  std::string bytes = ReadWholeFile(kBandai);
+  const size_t at = bytes.find("Frame Time:");
+  ASSERT_NE(at, std::string::npos);
+  bytes.replace(at, bytes.find('\n', at) - at, "Frame Time:\t0.2");
+  const std::string slow = Tmp("bandai_5fps.bvh");
+  WriteFileAtomically(slow, bytes);
+  const std::string out = Tmp("bandai_5fps_filled.bvh");
+  fs::remove(out);
+  const Result r = Bash("silk fill " + slow + " --gap 60:90 -o " + out);
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_EQ(test::StderrLines(r.err), 1) << r.err;
+  EXPECT_NE(r.err.find("below the 10 fps"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(out));
+  // Interpolation needs no map and no frame rate.
+  const Result interp = Bash("silk fill " + slow + " --gap 60:90 --interp -o " + out);
+  EXPECT_EQ(interp.exit_code, 0) << interp.err;
+  EXPECT_TRUE(fs::exists(out));
+}
+
 TEST(CliRetargetHelp, HelpNamesTheOptions) {
   const Result r = Bash("silk retarget --help");
   ASSERT_EQ(r.exit_code, 0) << r.err;
