@@ -5,10 +5,12 @@
 #   data_  label data     real mocap from ../shared/data
 #   cli_   label cli      the silk executable end to end through pipes
 #          label package  cmake --install and a program built against the installed package
+#          label blender  the Blender add-on in Blender, headless (tests/blender/; only where a
+#                         blender executable is found: scripts/test installs Debian's)
 # `ctest -L` takes a regular expression that may match part of a label, so no label is part of
 # another (checked below): `ctest -L cli` runs the cli tier and nothing else.
 set(SILK_TIER_LABELS unit=unit cl=opencl data=data cli=cli)
-set(SILK_TEST_LABELS unit opencl data cli package)
+set(SILK_TEST_LABELS unit opencl data cli package blender)
 foreach(a IN LISTS SILK_TEST_LABELS)
   foreach(b IN LISTS SILK_TEST_LABELS)
     string(FIND "${b}" "${a}" at)
@@ -130,4 +132,25 @@ endif()
 # mpirun for cli_mpi_test (skipped when silk is built without MPI).
 if(TARGET cli_mpi_test AND MPI_CXX_FOUND AND MPIEXEC_EXECUTABLE)
   target_compile_definitions(cli_mpi_test PRIVATE SILK_MPIRUN="${MPIEXEC_EXECUTABLE}")
+endif()
+
+# The blender tier: the add-on (integrations/blender/) installed from the zip scripts/blender-addon
+# builds into a Blender that runs headless, filling a range of a LaFAN1 clip's action and
+# comparing it with `silk fill` (tests/blender/addon_test.py, docs/blender.md). Without a
+# blender executable the tier is absent and everything else builds and passes; the search is
+# repeated at each configure until one is found. Blender's user folders are kept in build/, so
+# the test never installs into a user's Blender.
+find_program(SILK_BLENDER blender DOC "Blender, for the blender test tier")
+if(SILK_BLENDER)
+  set(SILK_BLENDER_TMP ${CMAKE_BINARY_DIR}/test-tmp/blender)
+  add_test(NAME Blender.AddonFillsARangeOfAnAction
+           COMMAND ${SILK_BLENDER} --background --factory-startup --python-exit-code 1
+                   --python ${CMAKE_CURRENT_SOURCE_DIR}/blender/addon_test.py --
+                   --silk $<TARGET_FILE:silk> --source ${CMAKE_SOURCE_DIR}
+                   --data ${SILK_SHARED_DATA} --tmp ${SILK_BLENDER_TMP})
+  set_tests_properties(Blender.AddonFillsARangeOfAnAction PROPERTIES
+    LABELS blender
+    RESOURCE_LOCK blender
+    TIMEOUT 600
+    ENVIRONMENT "BLENDER_USER_SCRIPTS=${SILK_BLENDER_TMP}/user/scripts;BLENDER_USER_CONFIG=${SILK_BLENDER_TMP}/user/config;POCL_CACHE_DIR=${SILK_POCL_CACHE};SILK_GEMM=${SILK_TEST_GEMM};SILK_DEVICE=")
 endif()
