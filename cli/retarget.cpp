@@ -40,11 +40,6 @@ namespace fs = std::filesystem;
 
 enum class Format { kBvh, kFeat };
 
-// Two frame rates closer than this (relative) are the same rate: BVH files print the frame time
-// with 6 decimals (LaFAN1's 0.033333 s is 29.9997 fps), and resampling 30 fps to 29.9997 fps
-// would only drop the last frame.
-constexpr double kSameRateTolerance = 1e-3;
-
 std::string Number(double value) {
   std::ostringstream s;
   s.precision(4);
@@ -184,17 +179,9 @@ Plan PlanClip(const Motion& motion, const std::string& name, const std::string& 
   return plan;
 }
 
-// The clip at `fps` (unchanged frames where its own rate is the same within
-// kSameRateTolerance), retargeted.
+// The clip at `fps` (ResampleMotion: unchanged frames at nearly the same rate), retargeted.
 Motion Convert(const Motion& motion, const Plan& plan, double fps) {
-  Motion sampled;
-  if (std::abs(motion.fps() / fps - 1) > kSameRateTolerance) {
-    sampled = ResampleMotion(motion, fps);
-  } else {
-    sampled = motion;
-    sampled.frame_time = 1.0 / fps;
-  }
-  return RetargetMotion(sampled, *plan.retargeter);
+  return RetargetMotion(ResampleMotion(motion, fps), *plan.retargeter);
 }
 
 std::string Encode(const Motion& motion, Format format, const Target& target) {

@@ -532,9 +532,12 @@ Motion ResampleMotion(const Motion& motion, double fps) {
     throw Error("retarget: " + std::to_string(fps) + " fps is below the " +
                 std::to_string(static_cast<int>(kMinFramesPerSecond)) + " fps silk works with");
   const double step = motion.fps() / fps;  // source frames per output frame
-  // Frame rates that differ by rounding alone (LaFAN1's 0.033333 s against 30 fps) keep every
-  // frame: the last sample may fall a thousandth of a frame beyond the clip and is clamped.
-  const int count = static_cast<int>(std::floor((motion.frame_count - 1) / step + 1e-3)) + 1;
+  if (std::abs(step - 1) <= kSameRateTolerance) {
+    Motion same = motion;
+    same.frame_time = 1.0 / fps;
+    return same;
+  }
+  const int count = static_cast<int>(std::floor((motion.frame_count - 1) / step + 1e-6)) + 1;
   std::vector<double> positions;
   for (int k = 0; k < count; ++k)
     positions.push_back(std::min(k * step, static_cast<double>(motion.frame_count - 1)));

@@ -98,8 +98,12 @@ Motion RetargetMotion(const Motion& motion, const Retargeter& retargeter);
 // lie in [0, frame_count - 1]. Euler angles stay continuous from sample to sample.
 Motion SampleMotion(const Motion& motion, const std::vector<double>& positions, double frame_time);
 // The motion at another frame rate: frames at times k / fps from the first frame's up to the
-// last (SampleMotion). Throws a one-line silk::Error for fps below kMinFramesPerSecond.
+// last (SampleMotion). Rates within kSameRateTolerance of each other are the same rate: the
+// frames are kept as they are, with the new frame time (BVH files print the frame time with 6
+// decimals: LaFAN1's 0.033333 s is 29.9997 fps). Throws a one-line silk::Error for fps below
+// kMinFramesPerSecond.
 Motion ResampleMotion(const Motion& motion, double fps);
 inline constexpr double kMinFramesPerSecond = 10.0;
+inline constexpr double kSameRateTolerance = 1e-3;  // relative
 
 }  // namespace silk

@@ -7,6 +7,7 @@
 #include <functional>
 #include <iterator>
 
+#include "dataio/bvh.h"
 #include "lib/train/corpus.h"
 #include "lib/util/atomic_file.h"
 #include "lib/util/error.h"
@@ -103,18 +104,21 @@ TEST(TrainingDataReal, WindowsCacheAndBatchesOnTwoLafanTakes) {
   EXPECT_EQ(layout["pelvis_name"], "Hips");
 }
 
-TEST(TrainingDataReal, MixedSkeletonFolderIsRefused) {
+TEST(TrainingDataReal, MixedSkeletonFolderIsRetargetedOntoTheFirstFile) {
   fs::path folder = LinkTakes("mixed", {kData / "lafan1/push1_subject2.bvh"});
   fs::path bandai = folder / "dataset-1_bow_active_001.bvh";
   fs::copy_file(kData / "bandai-namco-1/dataset-1_bow_active_001.bvh", bandai);
   std::vector<std::string> files = SelectBvhFiles({folder.string()}, {});
   ASSERT_EQ(files.size(), 2u);
-  std::string message = ErrorOf([&] { LoadTrainingCorpus(files, "", DataOptions()); });
-  // Files load in path order: the Bandai file comes first, the LaFAN1 one is refused.
-  const std::string lafan = (folder / "push1_subject2.bvh").string();
-  EXPECT_EQ(message, lafan + " has a different skeleton than " + bandai.string() +
-                         " (joint 0 is 'Hips' instead of 'joint_Root'): train on one skeleton "
-                         "at a time");
+  // Files load in path order: the Bandai file comes first and is the skeleton trained; the
+  // LaFAN1 take is retargeted onto it, frame for frame (both are at 30 fps).
+  const TrainingCorpus corpus = LoadTrainingCorpus(files, "", DataOptions());
+  ASSERT_EQ(corpus.takes.size(), 2u);
+  EXPECT_EQ(corpus.skeleton.joints[0].name, "joint_Root");
+  const Motion lafan = ReadBvhFile((folder / "push1_subject2.bvh").string());
+  EXPECT_EQ(corpus.takes[1].poses.rows(), lafan.frame_count);
+  EXPECT_EQ(corpus.takes[1].poses.cols(), PoseSize(corpus.skeleton.joint_count()));
+  EXPECT_EQ(corpus.takes[1].rig.pelvis, corpus.rig.pelvis);
 }
 
 TEST(TrainingDataReal, CorruptFileAmongGoodOnesIsNamed) {

@@ -64,7 +64,8 @@ OtherRigEval EvaluateOnOtherRig(const std::vector<std::string>& files, Inbetween
     if (result.files == 0)
       result.mapping = DescribeMapping(map, motion.skeleton, model_profile.map, model_skeleton);
     const RigBridge bridge(ProfileOfMotion(motion, map), model_profile, model_fps);
-    const double ratio = motion.fps() / model_fps;
+    double ratio = motion.fps() / model_fps;
+    if (std::abs(ratio - 1) <= kSameRateTolerance) ratio = 1;
     const int window = static_cast<int>(std::lround(options.window * ratio));
     const int offset = std::max(1, static_cast<int>(std::lround(options.offset * ratio)));
     const int a = static_cast<int>(std::ceil((kContextFrames - 1) * ratio - 1e-9));

@@ -55,7 +55,9 @@ void FillMotionThroughMap(Motion* motion, const RigBridge& bridge, const Feature
   const int joints = skeleton.joint_count();
   const int channels = skeleton.channel_count();
   const double model_frame_time = 1.0 / bridge.model_fps;
-  const double ratio = motion->fps() / bridge.model_fps;  // input frames per model frame
+  // Input frames per model frame (1 for rates the same to within kSameRateTolerance).
+  double ratio = motion->fps() / bridge.model_fps;
+  if (std::abs(ratio - 1) <= kSameRateTolerance) ratio = 1;
   const std::vector<int> keys = ValidateKeys(control.keys, gaps);
   std::vector<std::pair<int, std::vector<double>>> written;  // frame, channel values
   for (const Gap& gap : gaps) {

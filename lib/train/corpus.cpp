@@ -81,9 +81,7 @@ FeatureClip FeaturesOfBvh(const std::string& path, const std::string& bytes,
         throw Error(std::to_string(motion.fps()) + " fps is below the " +
                     std::to_string(static_cast<int>(kMinFramesPerSecond)) + " fps silk works with");
       const Retargeter retargeter(ProfileOfMotion(motion, FindJointMap(motion)), target->profile);
-      if (std::abs(motion.fps() - target->fps) > 1e-6 * target->fps)
-        motion = ResampleMotion(motion, target->fps);
-      motion = RetargetMotion(motion, retargeter);
+      motion = RetargetMotion(ResampleMotion(motion, target->fps), retargeter);
     } catch (const Error& e) {
       throw Error(path + ": retargeting onto the skeleton being trained: " + e.what());
     }
