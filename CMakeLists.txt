@@ -92,7 +92,67 @@ add_subdirectory(lib)  # the lib/ layers of cmake/layers.cmake
 silk_check_layer_links()
 add_subdirectory(cli)
 add_subdirectory(bench)
+# cmake/install.cmake's rules (headers, static libraries, the CMake package, and silk again) are
+# component devel; silk and its model are also component runtime (cli/CMakeLists.txt), the
+# .deb's content. `cmake --install build` installs both.
+set(CMAKE_INSTALL_DEFAULT_COMPONENT_NAME devel)
 include(cmake/install.cmake)
+unset(CMAKE_INSTALL_DEFAULT_COMPONENT_NAME)
+
+# The Debian package (scripts/package: cpack -G DEB in build/, docs/building.md, "The Debian
+# package"): build/silk_<version>_<arch>.deb with the runtime component under /usr: bin/silk,
+# share/silk/models/ (the model and its card) and share/doc/silk/copyright (the license of the
+# model's data). Depends: the shared libraries silk links (dpkg-shlibdeps: libboost-program-
+# options1.74.0, libclblast1, ocl-icd-libopencl1, libopenmpi3 when built with MPI, the C and
+# C++ runtimes) and an OpenCL driver: PoCL, or any ICD (a GPU vendor's).
+set(SILK_COPYRIGHT ${PROJECT_BINARY_DIR}/package/copyright)
+file(CONFIGURE OUTPUT ${SILK_COPYRIGHT} @ONLY CONTENT [[
+silk @PROJECT_VERSION@: motion in-betweening (SILK, Akhoundi et al., CVPR 2025) on OpenCL.
+
+Files: usr/share/silk/models/silk-small-lafan1.safetensors
+Source: trained by silk on LaFAN1 (Ubisoft La Forge, Harvey et al., "Robust Motion
+ In-betweening", SIGGRAPH 2020), https://github.com/ubisoft/ubisoft-laforge-animation-dataset
+License: CC-BY-NC-ND-4.0
+ The training data, LaFAN1, is licensed under Creative Commons Attribution-NonCommercial-
+ NoDerivatives 4.0 International, https://creativecommons.org/licenses/by-nc-nd/4.0/.
+ The model inherits its non-commercial terms: use it for research and evaluation only.
+ The model card, with how the model was made and its scores, is
+ /usr/share/silk/models/README.md.
+]])
+install(FILES ${SILK_COPYRIGHT} DESTINATION ${CMAKE_INSTALL_DOCDIR} COMPONENT runtime)
+set(CPACK_PACKAGE_NAME silk)
+set(CPACK_PACKAGE_VENDOR silk)
+set(CPACK_PACKAGE_CONTACT "silk maintainers <silk@localhost>")
+set(CPACK_PACKAGE_DESCRIPTION_SUMMARY "motion in-betweening: fills gaps of BVH clips with a Transformer")
+set(CPACK_PACKAGE_DESCRIPTION "silk fills the gaps of a BVH motion clip from the frames around them with
+a trained Transformer (SILK), run as OpenCL kernels on a GPU or on the CPU
+through PoCL. Includes the model silk-small-lafan1 (LaFAN1 skeleton), which is
+licensed for non-commercial use only (CC BY-NC-ND 4.0 training data).")
+set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
+set(CPACK_STRIP_FILES ON)
+set(CPACK_DEB_COMPONENT_INSTALL ON)
+set(CPACK_COMPONENTS_ALL runtime)
+set(CPACK_COMPONENTS_GROUPING ALL_COMPONENTS_IN_ONE)
+set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
+set(CPACK_DEBIAN_PACKAGE_SECTION graphics)
+set(CPACK_DEBIAN_PACKAGE_DEPENDS "pocl-opencl-icd | opencl-icd")
+find_program(SILK_DPKG_SHLIBDEPS dpkg-shlibdeps)
+if(SILK_DPKG_SHLIBDEPS)
+  set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
+else()  # Debian 12's names, without versions
+  string(APPEND CPACK_DEBIAN_PACKAGE_DEPENDS ", libboost-program-options1.74.0, libclblast1, "
+         "ocl-icd-libopencl1 | libopencl1, libstdc++6, libgcc-s1, libc6")
+  if(MPI_CXX_FOUND)
+    string(APPEND CPACK_DEBIAN_PACKAGE_DEPENDS ", libopenmpi3")
+  endif()
+endif()
+# mpirun for `mpirun -np N silk train` (only useful when silk links MPI); CLBlast's tuners for
+# `silk tune`.
+set(CPACK_DEBIAN_PACKAGE_SUGGESTS "clblast-utils")
+if(MPI_CXX_FOUND)
+  string(PREPEND CPACK_DEBIAN_PACKAGE_SUGGESTS "openmpi-bin, ")
+endif()
+include(CPack)
 
 if(SILK_BUILD_TESTS)
   enable_testing()

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cctype>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <memory>
@@ -35,10 +36,25 @@ namespace po = boost::program_options;
 
 enum class Format { kBvh, kFeat };
 
-// The model file used without --model: $SILK_MODEL, else the one shipped in models/.
-std::string DefaultModelPath() {
+// The model file used without --model: $SILK_MODEL, else the shipped model installed beside
+// this executable: SILK_MODEL_FROM_BIN (cli/CMakeLists.txt, ../share/silk/models/...) from the
+// folder of /proc/self/exe, in an install tree as in the build tree. `where` says which, for
+// the error when the file is missing.
+struct DefaultModel {
+  std::string path;
+  std::string where;
+};
+DefaultModel DefaultModelPath() {
   const char* env = std::getenv("SILK_MODEL");
-  return env && *env ? env : SILK_DEFAULT_MODEL;
+  if (env && *env) return {env, ""};
+  std::error_code error;
+  const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe", error);
+  if (error) {
+    return {SILK_MODEL_FROM_BIN, std::string(" (silk's default model, ") + SILK_MODEL_FROM_BIN +
+                                     " from silk's folder, which /proc/self/exe did not give)"};
+  }
+  return {(exe.parent_path() / SILK_MODEL_FROM_BIN).lexically_normal().string(),
+          " (silk's default model: " SILK_MODEL_FROM_BIN " from " + exe.string() + ")"};
 }
 
 // The trained model as a PoseFiller, checked against the clip's skeleton and rig, with the
@@ -91,7 +107,8 @@ int Run(const Args& args) {
       "interp", po::bool_switch(),
       "fill by interpolation (SLERP of rotations, LERP of positions) instead of a model")(
       "model", po::value<std::string>(),
-      "trained model file (default: $SILK_MODEL, else the model shipped in models/)")(
+      "trained model file (default: $SILK_MODEL, else the shipped model, " SILK_MODEL_FROM_BIN
+      " from silk's folder)")(
       "device", po::value<std::string>(), "OpenCL device for the model (substring of its name)")(
       "output,o", po::value<std::string>()->default_value("-"),
       "file to write, - for stdout; a .bvh suffix writes BVH, any other a feature stream")(
@@ -167,8 +184,9 @@ int Run(const Args& args) {
   const bool control_wanted = !keys.empty() || !root_option.empty() || foot_lock == "auto";
   const bool interp = vm["interp"].as<bool>();
   if (interp && vm.count("model")) throw Error("--interp and --model exclude each other");
+  const DefaultModel default_model = DefaultModelPath();
   const std::string model_path =
-      interp ? "" : (vm.count("model") ? vm["model"].as<std::string>() : DefaultModelPath());
+      interp ? "" : (vm.count("model") ? vm["model"].as<std::string>() : default_model.path);
   const IkMode ik_mode = ParseIkMode(vm["ik"].as<std::string>());
   const std::string input = vm["input"].as<std::string>();
   const std::string output = vm["output"].as<std::string>();
@@ -188,7 +206,7 @@ int Run(const Args& args) {
   std::unique_ptr<Inbetweener> model;
   if (!interp) {
     if (!vm.count("model") && !std::ifstream(model_path))
-      throw Error("no model at " + model_path +
+      throw Error("no model at " + model_path + default_model.where +
                   ": pass --model FILE (or --interp, or set SILK_MODEL)");
     model = std::make_unique<Inbetweener>(model_path,
                                           vm.count("device") ? vm["device"].as<std::string>() : "");

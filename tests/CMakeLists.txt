@@ -123,6 +123,24 @@ set_tests_properties(Package.InstalledTreeBuildsAndRunsAConsumer PROPERTIES
   RESOURCE_LOCK package
   TIMEOUT 600
   ENVIRONMENT "POCL_CACHE_DIR=${SILK_POCL_CACHE};SILK_KERNEL_CACHE=${SILK_KERNEL_CACHE};SILK_DEVICE=")
+# The install tree moved elsewhere: silk names no folder of this checkout and fills with the
+# model installed beside it (tests/package/relocate.cmake); the .deb of CPack: control fields,
+# file list, and silk run from a throwaway dpkg root (tests/package/deb.cmake).
+add_test(NAME Package.InstalledTreeIsRelocatable
+         COMMAND ${CMAKE_COMMAND}
+                 -DBUILD_DIR=${CMAKE_BINARY_DIR} -DSOURCE_DIR=${CMAKE_SOURCE_DIR}
+                 -DCONFIG=$<CONFIG> -DSILK=$<TARGET_FILE:silk> -DSANITIZE=${SILK_SANITIZE}
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/package/relocate.cmake)
+add_test(NAME Package.DebianPackage
+         COMMAND ${CMAKE_COMMAND}
+                 -DBUILD_DIR=${CMAKE_BINARY_DIR} -DSOURCE_DIR=${CMAKE_SOURCE_DIR}
+                 -DVERSION=${PROJECT_VERSION} -DWITH_MPI=${MPI_CXX_FOUND}
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/package/deb.cmake)
+set_tests_properties(Package.InstalledTreeIsRelocatable Package.DebianPackage PROPERTIES
+  LABELS package
+  RESOURCE_LOCK package
+  TIMEOUT 600
+  ENVIRONMENT "POCL_CACHE_DIR=${SILK_POCL_CACHE};SILK_DEVICE=")
 # Under the sanitizers, cli_mpi_test's ranks run without leak detection (Open MPI's own leaks,
 # tests/test_environment.cpp). Also in release builds: the sanitizer run of the cli tier runs
 # the release test binaries against build-asan's silk (scripts/test-sanitize).
