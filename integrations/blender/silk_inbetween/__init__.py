@@ -216,7 +216,7 @@ def _draw(layout, context):
     col.prop(s, "root_keep")
     col.prop(s, "foot_lock")
     col.prop(s, "end_correction")
-    col.prop(s, "mirror_average")
+    col.prop(s, "mirror_average", text="Mirror")
     col.prop(s, "units")
     col.separator()
     scene = context.scene
