@@ -88,13 +88,23 @@ scene = bpy.context.scene
 C_INV = Matrix(((1, 0, 0), (0, 0, 1), (0, -1, 0)))  # Blender (Z up) -> BVH (Y up)
 
 
-def positions(obj, frames):
+def positions(obj, frames, cm_per_unit=1.0):
     """Joint positions (bone heads, BVH axes, cm) of Blender's evaluation, per frame."""
     out = {}
     for f in frames:
         scene.frame_set(f + 1)
-        out[f] = {pb.name: C_INV @ (obj.matrix_world @ pb.head) for pb in obj.pose.bones}
+        out[f] = {pb.name: cm_per_unit * (C_INV @ (obj.matrix_world @ pb.head))
+                  for pb in obj.pose.bones}
     return out
+
+
+def clear_range(action):
+    """Deletes the keys of Blender frames A+2..B but K+1: the gap, with one key inside."""
+    for fc in action.fcurves:
+        for k in range(len(fc.keyframe_points) - 1, -1, -1):
+            x = fc.keyframe_points[k].co.x
+            if A + 1 < x < B + 1 and round(x) != K + 1:
+                fc.keyframe_points.remove(fc.keyframe_points[k])
 
 
 def curve_state(action, a=None, b=None):
@@ -193,11 +203,7 @@ check(max_error(before, bvh_positions(clip_path, all_frames), all_frames) < 1e-3
 
 # --- the range: its keys deleted, the key at K kept -------------------------------------------
 action = arm.animation_data.action
-for fc in action.fcurves:
-    for k in range(len(fc.keyframe_points) - 1, -1, -1):
-        x = fc.keyframe_points[k].co.x
-        if A + 1 < x < B + 1 and round(x) != K + 1:
-            fc.keyframe_points.remove(fc.keyframe_points[k])
+clear_range(action)
 key_before = {(fc.data_path, fc.array_index): [tuple(k.co) for k in fc.keyframe_points
                                                if round(k.co.x) == K + 1]
               for fc in action.fcurves}
@@ -352,6 +358,90 @@ kept = sparse_key == {(fc.data_path, fc.array_index): [tuple(k.co) for k in fc.k
                                                        if round(k.co.x) == K + 1]
                       for fc in sparse.fcurves}
 check(kept, "the sparse action's key at frame %d stays" % (K + 1))
+
+# --- cancelling: silk stopped, nothing written -----------------------------------------------
+stage("cancel")
+arm.animation_data.action = action
+cancel_state = curve_state(action)
+job = silk_inbetween.fill.Job(bpy.context, scene.silk_inbetween, args.silk, "MODEL")
+run = job.start()
+tmp_dir = job.tmp
+run.cancel()  # what Esc does in the modal operator, with the cleanup below
+job.cleanup()
+check(run.process.returncode is not None and run.process.returncode != 0
+      and not os.path.exists(tmp_dir) and curve_state(action) == cancel_state,
+      "a cancelled fill stops silk (status %s), removes its files and changes nothing"
+      % run.process.returncode)
+
+# --- a rig in metres with quaternion rotations ------------------------------------------------
+stage("metres and quaternions")
+bpy.ops.import_anim.bvh(filepath=clip_path, global_scale=0.01, rotate_mode="QUATERNION")
+arm_m = bpy.context.active_object
+check(arm_m != arm and all(pb.rotation_mode == "QUATERNION" for pb in arm_m.pose.bones),
+      "a second import, in metres, with quaternion rotations")
+before_m = positions(arm_m, all_frames, 100.0)
+clear_range(arm_m.animation_data.action)
+result = bpy.ops.silk.fill(method="MODEL")
+check(result == {"FINISHED"}, "the fill of the metre rig finished")
+after_m = positions(arm_m, all_frames, 100.0)
+err_m = max_error(after_m, reference, inside)
+check(err_m < 1e-3, "metre rig, quaternions: frames %d..%d equal silk fill's to 1e-3 cm "
+      "(max %.2e cm)" % (A + 2, B, err_m))
+err_m_out = max_error(after_m, before_m, outside)
+check(err_m_out == 0.0, "metre rig: frames outside the range unchanged (max %.2e cm)"
+      % err_m_out)
+
+# --- another humanoid rig: Mixamo's names, through silk's joint map ---------------------------
+stage("Mixamo names")
+mixamo_path = os.path.join(TMP, "walk4_mixamo.bvh")
+with open(clip_path) as f:
+    text = f.read()
+# A fill through the joint map reads the End Sites, and Blender's importer turns LaFAN1's
+# zero-length ones into bone tails of its own choosing, which the add-on's clip then has
+# (docs/blender.md, "The skeleton"). So this file gets End Sites 8 cm along their joint's
+# offset: the armature's tails are then exactly the file's End Sites.
+renamed, last_offset, in_end = [], (0.0, 8.0, 0.0), False
+for line in text.split("\n"):
+    words = line.split()
+    if len(words) == 2 and words[0] in ("ROOT", "JOINT"):
+        name = {"LeftToe": "LeftToeBase", "RightToe": "RightToeBase"}.get(words[1], words[1])
+        line = line.replace(words[1], "mixamorig:" + name)
+    elif words[:2] == ["End", "Site"]:
+        in_end = True
+    elif words[:1] == ["OFFSET"]:
+        offset = [float(v) for v in words[1:4]]
+        if in_end:
+            n = math.sqrt(sum(v * v for v in last_offset)) or 1.0
+            line = line[:line.index("OFFSET")] + "OFFSET " + " ".join(
+                "%.6f" % (8.0 * v / n) for v in last_offset)
+            in_end = False
+        elif any(offset):
+            last_offset = offset
+    renamed.append(line)
+with open(mixamo_path, "w") as f:
+    f.write("\n".join(renamed))
+bpy.ops.import_anim.bvh(filepath=mixamo_path)
+arm_x = bpy.context.active_object
+before_x = positions(arm_x, all_frames)
+# The range keeps its keys and Keep keys is off, so the whole range is generated and the clip
+# silk gets is the file itself: a fill through the joint map also reads the frames inside the
+# gap (0.05 cm here when they are Blender's interpolation of a cleared range instead).
+scene.silk_inbetween.keep_keys = False
+result = bpy.ops.silk.fill(method="MODEL")
+scene.silk_inbetween.keep_keys = True
+mapped = [t for k, t in silk_inbetween.last_reports if " mapped 22 of " in t]
+for line in mapped:
+    print("  report: " + line)
+check(result == {"FINISHED"} and len(mapped) == 1,
+      "the Mixamo-named rig is filled through the joint map, and the report says so")
+mixamo_ref = os.path.join(TMP, "reference_mixamo.bvh")
+subprocess.run([args.silk, "fill", mixamo_path, "--gap", "%d:%d" % (A, B), "-o", mixamo_ref],
+               check=True)
+after_x = positions(arm_x, all_frames)
+err_x = max_error(after_x, bvh_positions(mixamo_ref, inside), inside)
+check(err_x < 1e-3, "Mixamo names: frames %d..%d equal silk fill's to 1e-3 cm (max %.2e cm)"
+      % (A + 2, B, err_x))
+check(max_error(after_x, before_x, outside) == 0.0, "Mixamo names: frames outside unchanged")
 
 stage("done")
 print("blender tier: %d checks failed; fill %.2f s; total %.1f s"

@@ -131,6 +131,9 @@ class SILK_OT_fill(bpy.types.Operator):
                 return {"CANCELLED"}
             for w in job.warnings:
                 self._report("WARNING", w)
+            for line in run.stderr:  # how silk mapped another rig onto the model's
+                if " mapped " in line:
+                    self._report("INFO", line)
             how = "interpolation" if job.method == "INTERP" else "the model"
             kept = (", keys at %s kept" % ", ".join(str(k) for k in sorted(job.keys))
                     if job.keys else "")

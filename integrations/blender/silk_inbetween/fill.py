@@ -67,17 +67,18 @@ class Job:
         scene = context.scene
         fps = scene.render.fps / scene.render.fps_base
         self.frame_time = 1.0 / fps
-        # silk needs the 10 frames A-9..A (at the model's 30 fps) and one before them, and the
-        # frame after B; a few frames more either side cost nothing.
-        margin = int(math.ceil(11 * fps / 30.0)) + 2
+        # The whole action goes to silk, not a window around the range: a fill through the
+        # joint map profiles the rig on the clip's first frame, so a window would change it.
+        # (A 4,918-frame LaFAN1 take is written in 0.8 s.) silk needs the 10 frames A-9..A at
+        # its model's 30 fps.
         needed = int(math.ceil(9 * fps / 30.0))
         start, end = self.action.frame_range
-        self.first = max(int(math.floor(start)), a - margin)
+        self.first = int(math.floor(start))
         if a - self.first < needed:
             raise FillError("the range starts at frame %d, but silk needs %d frames of animation "
                             "before it and the action starts at frame %d"
-                            % (a, needed, int(math.floor(start))))
-        self.last = max(b, min(int(math.ceil(end)), b + margin))
+                            % (a, needed, self.first))
+        self.last = max(b, int(math.ceil(end)))
         self.method = method
         self.settings = settings
         self.warnings = self._warnings(ad)
