@@ -1,6 +1,7 @@
 # Package.InstalledTreeIsRelocatable (ctest label package): installs the build BUILD_DIR into a
 # scratch prefix, moves the prefix elsewhere, and checks that the moved silk
-#   - names neither the source nor the build folder (`strings` on bin/silk),
+#   - names neither the source nor the build folder (`strings` on bin/silk; the other
+#     installed files too),
 #   - fills tests/data/example.bvh with its default model, found beside itself
 #     (share/silk/models/), with SILK_MODEL unset and HOME and the working folder elsewhere,
 #     and writes what build/cli/silk writes with --model models/...,
@@ -55,24 +56,21 @@ if(NOT card MATCHES "CC BY-NC-ND 4.0" OR NOT card MATCHES "non-commercial")
   message(FATAL_ERROR "share/silk/models/README.md does not carry the model's license")
 endif()
 
-# No path of this checkout in the installed program. Debug information (-g) names the source
-# files by design, and so do AddressSanitizer's descriptions of globals: those builds are
-# checked on a copy without debug sections, or not at all.
-if(SANITIZE)
-  message(STATUS "relocate test: sanitizer build, strings check skipped")
-else()
-  set(exe ${moved}/bin/silk)
-  find_program(STRIP strip)
-  if(STRIP AND NOT CONFIG MATCHES "^(Release|MinSizeRel)$")
-    run(${STRIP} --strip-debug -o ${scratch}/silk-nodebug ${exe})
-    set(exe ${scratch}/silk-nodebug)
-  endif()
+# No path of this checkout in the installed program and libraries, in the builds that ship
+# (Release, MinSizeRel): debug information (-g), assert()'s __FILE__ (Debug) and
+# AddressSanitizer's descriptions of globals name source files by design. Headers, the CMake
+# package and the card are checked in every build.
+set(binaries_checked OFF)
+if(NOT SANITIZE AND CONFIG MATCHES "^(Release|MinSizeRel)$")
+  set(binaries_checked ON)
+endif()
+if(binaries_checked)
   find_program(STRINGS strings)
   if(STRINGS)
-    run(${STRINGS} -a ${exe})
+    run(${STRINGS} -a ${moved}/bin/silk)
     set(text "${run_output}")
   else()
-    file(STRINGS ${exe} text)
+    file(STRINGS ${moved}/bin/silk text)
     string(REPLACE ";" "\n" text "${text}")
   endif()
   foreach(folder ${SOURCE_DIR} ${BUILD_DIR})
@@ -83,7 +81,23 @@ else()
       message(FATAL_ERROR "the installed silk names ${folder}: \"${line}\"")
     endif()
   endforeach()
+else()
+  message(STATUS "relocate test: ${CONFIG} build, sanitizers ${SANITIZE}: binaries not checked for paths")
 endif()
+file(GLOB_RECURSE installed_files ${moved}/*)
+foreach(path IN LISTS installed_files)
+  if(path MATCHES "[.]safetensors$" OR path STREQUAL "${moved}/bin/silk" OR
+     (path MATCHES "[.]a$" AND NOT binaries_checked))
+    continue()
+  endif()
+  file(STRINGS ${path} text)
+  foreach(folder ${SOURCE_DIR} ${BUILD_DIR})
+    string(FIND "${text}" "${folder}" at)
+    if(at GREATER -1)
+      message(FATAL_ERROR "the installed ${path} names ${folder}")
+    endif()
+  endforeach()
+endforeach()
 
 # The moved silk, with nothing pointing at a model: its default model is the installed one.
 file(COPY ${SOURCE_DIR}/tests/data/example.bvh DESTINATION ${scratch}/work)
