@@ -9,7 +9,9 @@
 # of Blender's own evaluation (pose bones after frame_set) equal those of `silk fill --gap
 # 100:130 --key 115` on the same frames to 1e-3 cm; frames and keys outside the range and the
 # key inside it unchanged; one undo restores the action; a missing silk binary and a rig silk
-# cannot map are one report each; a sparse Bezier action keeps its shape outside the range.
+# cannot map are one report each; a sparse Bezier action keeps its shape outside the range; a
+# cancelled fill changes nothing; the same clip in metres with quaternion rotations, and with
+# Mixamo's names through silk's joint map, fills as `silk fill` does (docs/blender.md).
 
 import argparse
 import builtins
