@@ -290,7 +290,12 @@ int Run(const Args& args) {
         throw Error(source_name + ": " + e.what());
       }
       const RigProfile model_profile = ModelRigProfile(*model);
-      const RigBridge bridge(ProfileOfMotion(motion, input_map), model_profile,
+      // The rig is profiled from the frames the fill keeps, so that what lies inside the gaps
+      // does not change it.
+      std::vector<std::pair<int, int>> gap_frames;
+      for (const Gap& gap : gaps) gap_frames.emplace_back(gap.a, gap.b);
+      const std::vector<char> given = GivenFrames(motion.frame_count, gap_frames, keys);
+      const RigBridge bridge(ProfileOfMotion(motion, input_map, &given), model_profile,
                              ModelFramesPerSecond(*model));
       const Skeleton& model_skeleton = model->skeleton();
       ThroughMapControl control;

@@ -46,6 +46,14 @@ int NextSlot(const JointMap& map, int slot) {
   }
 }
 
+// The slot whose bone runs to `slot` (NextSlot's inverse): the forearm for the hand, the foot
+// for the toe, the last neck or spine joint for the head; -1 for the pelvis.
+int PreviousSlot(const JointMap& map, int slot) {
+  for (int s = 0; s < kSlotCount; ++s)
+    if (map.joint[s] >= 0 && NextSlot(map, s) == slot) return s;
+  return slot == kHead ? kPelvis : -1;
+}
+
 Quat MeanRotation(const std::vector<Mat3>& rotations) {
   Eigen::Vector4d sum = Eigen::Vector4d::Zero();
   Quat first = MatrixToQuat(rotations.front());
@@ -134,21 +142,43 @@ RigProfile Profile(const Skeleton& skeleton, const JointMap& map,
 
   // The direction along the bone of a slot without a next slot: its End Site, else the mean of
   // its children's offsets, else its parent's bone carried into its frame.
+  // The direction along the bone of a slot without a next slot. The head, hands and toes, which
+  // have none on any rig: their previous slot's bone carried into their frame through the
+  // neutral rotations, the same on every rig whatever its End Sites say (Blender's importer,
+  // for one, gives zero-length End Sites a tail of its own). A foot without a toe: its End
+  // Site or children, which point where a toe would. Else the previous slot's bone.
+  const auto carried_from_previous = [&](int s) -> Vec3 {
+    const int j = joint(s);
+    const int previous = PreviousSlot(map, s);
+    if (previous >= 0 && joint(previous) >= 0 && profile.bone[joint(previous)].norm() > 0) {
+      Mat3 down = Mat3::Identity();  // previous slot's frame -> this joint's
+      bool below = false;
+      for (int c = j; c >= 0; c = skeleton.joints[c].parent) {
+        if (c == joint(previous)) {
+          below = true;
+          break;
+        }
+        down = profile.neutral_rotation[c] * down;
+      }
+      if (below) return Unit(down.transpose() * profile.bone[joint(previous)]);
+    }
+    return Vec3::Zero();
+  };
   auto primary_of = [&](int s) -> Vec3 {
     const int j = joint(s);
     if (profile.bone[j].norm() > 0) return Unit(profile.bone[j]);
+    const bool end_slot = s == kHead || s == kHandL || s == kHandR || s == kToeL || s == kToeR;
+    if (end_slot) {
+      const Vec3 carried = carried_from_previous(s);
+      if (carried.norm() > 0) return carried;
+    }
     const Joint& jt = skeleton.joints[j];
     if (jt.end_site && jt.end_site->norm() > 0) return Unit(*jt.end_site);
     Vec3 sum = Vec3::Zero();
     for (int c : skeleton.children(j)) sum += skeleton.joints[c].offset;
     if (sum.norm() > 0) return Unit(sum);
-    const int p = jt.parent;
-    if (p >= 0) {
-      const int ps = map.slot_of(p);
-      if (ps >= 0 && profile.bone[p].norm() > 0)
-        return Unit(profile.neutral_rotation[j].transpose() * profile.bone[p]);
-    }
-    return Vec3::UnitX();
+    const Vec3 carried = carried_from_previous(s);
+    return carried.norm() > 0 ? carried : Vec3::UnitX();
   };
 
   // The lateral axis of each slot, summed in the joint's frame over the poses: hinges weighted
@@ -216,11 +246,18 @@ RigProfile Profile(const Skeleton& skeleton, const JointMap& map,
   up[up_axis] = up_sum[up_axis] < 0 ? -1 : 1;
   profile.to_y_up = up.y() < -0.5 ? Mat3(AxisRotation(0, kPi))
                                   : Mat3(Quat::FromTwoVectors(up, Vec3::UnitY()).toRotationMatrix());
+  // The lowest point of the feet: the foot and toe joints and their End Sites (a rig without
+  // toe joints, Blender's metarig, has its toe tip there, its ankle well above the floor).
   std::vector<double> lowest;
   for (const GlobalPose& pose : poses) {
     double low = std::numeric_limits<double>::infinity();
-    for (int s : {kFootL, kFootR, kToeL, kToeR})
-      if (joint(s) >= 0) low = std::min(low, (profile.to_y_up * pose.position[joint(s)]).y());
+    for (int s : {kFootL, kFootR, kToeL, kToeR}) {
+      const int j = joint(s);
+      if (j < 0) continue;
+      low = std::min(low, (profile.to_y_up * pose.position[j]).y());
+      if (const auto& end = skeleton.joints[j].end_site)
+        low = std::min(low, (profile.to_y_up * (pose.position[j] + pose.rotation[j] * *end)).y());
+    }
     lowest.push_back(low);
   }
   std::sort(lowest.begin(), lowest.end());
@@ -275,19 +312,35 @@ RigProfile ProfileOfPoses(const Skeleton& skeleton, const JointMap& map,
   return Profile(skeleton, map, poses, offsets);
 }
 
-RigProfile ProfileOfMotion(const Motion& motion, const JointMap& map) {
-  if (motion.frame_count <= 0) throw Error("retarget: the clip has no frames");
-  const int samples = std::min(motion.frame_count, 256);
+RigProfile ProfileOfMotion(const Motion& motion, const JointMap& map,
+                           const std::vector<char>* use) {
+  std::vector<int> frames;
+  for (int f = 0; f < motion.frame_count; ++f)
+    if (!use || (f < static_cast<int>(use->size()) && (*use)[f])) frames.push_back(f);
+  if (frames.empty()) throw Error("retarget: the clip has no frames to profile its rig from");
+  const int count = static_cast<int>(frames.size());
+  const int samples = std::min(count, 256);
   std::vector<GlobalPose> poses;
   poses.reserve(samples);
   for (int i = 0; i < samples; ++i) {
-    const int f = samples == 1 ? 0
-                               : static_cast<int>(static_cast<long long>(i) *
-                                                  (motion.frame_count - 1) / (samples - 1));
-    poses.push_back(GlobalPoseOf(motion, f));
+    const int k = samples == 1 ? 0
+                               : static_cast<int>(static_cast<long long>(i) * (count - 1) /
+                                                  (samples - 1));
+    poses.push_back(GlobalPoseOf(motion, frames[k]));
   }
-  // Joints with position channels keep the first frame's translation where nothing drives them.
-  return Profile(motion.skeleton, map, poses, LocalPoseOf(motion, 0).translation);
+  // Joints with position channels keep the first used frame's translation where nothing drives
+  // them.
+  return Profile(motion.skeleton, map, poses, LocalPoseOf(motion, frames.front()).translation);
+}
+
+std::vector<char> GivenFrames(int frame_count, const std::vector<std::pair<int, int>>& gaps,
+                              const std::vector<int>& keys) {
+  std::vector<char> given(frame_count, 1);
+  for (const auto& [a, b] : gaps)
+    for (int f = std::max(a + 1, 0); f < std::min(b, frame_count); ++f) given[f] = 0;
+  for (int k : keys)
+    if (k >= 0 && k < frame_count) given[k] = 1;
+  return given;
 }
 
 Retargeter::Retargeter(RigProfile from, RigProfile to)

@@ -15,6 +15,7 @@
 // on the floor.
 // A rig whose up axis is not +Y (Z up, say) is turned to Y up on the way and back.
 
+#include <utility>
 #include <vector>
 
 #include "dataio/fk.h"
@@ -42,13 +43,21 @@ struct RigProfile {
   // mean direction from the feet to the head) onto +Y: identity for a Y-up rig.
   Mat3 to_y_up = Mat3::Identity();
   // The floor's height in that Y-up world: 0, unless the feet of the profiled poses stay far
-  // from y = 0 (the lowest foot or toe joint's 5th-percentile height more than a quarter of a
-  // leg away), when it is that height (a rig whose origin is its hips, say).
+  // from y = 0 (the 5th-percentile height of their lowest point, a foot or toe joint or its End
+  // Site, more than a quarter of a leg away), when it is that height (a rig whose origin is its
+  // hips, say).
   double floor = 0;
 };
 
-// The profile of a rig from its own motion (up to 256 frames spread over the clip).
-RigProfile ProfileOfMotion(const Motion& motion, const JointMap& map);
+// The profile of a rig from its own motion: up to 256 frames spread over the clip, or over the
+// frames `use` marks (e.g. a fill's given frames, GivenFrames, so that what lies inside a gap
+// does not change its fill).
+RigProfile ProfileOfMotion(const Motion& motion, const JointMap& map,
+                           const std::vector<char>* use = nullptr);
+// Per frame of a clip of `frame_count` frames: 0 inside the gaps (a, b) (frames a+1 .. b-1)
+// except at the keys, else 1.
+std::vector<char> GivenFrames(int frame_count, const std::vector<std::pair<int, int>>& gaps,
+                              const std::vector<int>& keys);
 // The profile from any set of world poses of `skeleton` (e.g. a model's mean pose). Throws a
 // one-line silk::Error if `poses` is empty.
 RigProfile ProfileOfPoses(const Skeleton& skeleton, const JointMap& map,

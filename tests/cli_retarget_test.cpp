@@ -384,6 +384,28 @@ TEST(CliFillThroughMap, BandaiClipThroughAPipeKeepsTheGivenFrames) {
   EXPECT_GT(inside, 1e-3);  // the gap was generated, not copied
 }
 
+// What lies inside a gap is replaced: it changes neither the rig's profile nor the fill.
+TEST(CliFillThroughMap, TheGapsOwnFramesDoNotChangeTheFill) {
+  Motion held = ReadBvhFile(kBandai);
+  const int channels = held.skeleton.channel_count();
+  for (int f = 61; f < 90; ++f)
+    if (f != 75) std::copy(held.frame(60), held.frame(60) + channels, held.frame(f));
+  const std::string held_path = Tmp("bandai_held.bvh");
+  WriteFileAtomically(held_path, FormatBvh(held));
+  const Result a = Bash("silk fill " + kBandai + " --gap 60:90 --key 75 -o -");
+  const Result b = Bash("silk fill " + held_path + " --gap 60:90 --key 75 -o -");
+  ASSERT_EQ(a.exit_code, 0) << a.err;
+  ASSERT_EQ(b.exit_code, 0) << b.err;
+  const Motion ma = ParseBvh(a.out, "a"), mb = ParseBvh(b.out, "b");
+  double worst = 0;
+  for (int f = 61; f < 90; ++f) {
+    const GlobalPose pa = GlobalPoseOf(ma, f), pb = GlobalPoseOf(mb, f);
+    for (size_t j = 0; j < pa.position.size(); ++j)
+      worst = std::max(worst, (pa.position[j] - pb.position[j]).norm());
+  }
+  EXPECT_LT(worst, 1e-3);  // cm; BVH text keeps 6 decimals
+}
+
 TEST(CliFillThroughMap, ARigWithoutArmsIsOneErrorLineAndNoOutput) {
   // A prop: one chain of joints, no legs or arms.
   const std::string prop = Tmp("prop.bvh");

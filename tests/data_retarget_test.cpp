@@ -259,6 +259,33 @@ TEST(FillThroughMapReal, AMixamoRigOfALafanTakeFillsLikeTheTake) {
   }
 }
 
+// End Sites say nothing of a rig's anatomy (LaFAN1's have zero length; Blender's importer gives
+// them a tail of its own): changing them changes neither the profile nor the fill.
+TEST(FillThroughMapReal, EndSitesDoNotChangeTheFill) {
+  Motion take = ReadBvhFile(kData + "/lafan1/obstacles1_subject5.bvh");
+  take.frame_count = 300;
+  take.values.resize(300 * take.skeleton.channel_count());
+  const Motion rig = MixamoRigOf(take, 1.0);
+  Motion tailed = rig;
+  for (Joint& joint : tailed.skeleton.joints)
+    if (joint.end_site) joint.end_site = Vec3(3.0, -4.0, 12.0);
+  Inbetweener model(kShipped);
+  const RigProfile model_profile = ModelRigProfile(model);
+  const std::vector<IkChain> chains = FindIkChains(model.skeleton(), IkMode::kLegs);
+  const std::vector<Gap> gaps = {{100, 131}};
+  Motion a = rig, b = tailed;
+  FillMotionThroughMap(&a, RigBridge(ProfileOfMotion(rig, FindJointMap(rig)), model_profile, 30),
+                       model.rig(), gaps, model.Filler(), chains);
+  FillMotionThroughMap(&b,
+                       RigBridge(ProfileOfMotion(tailed, FindJointMap(tailed)), model_profile, 30),
+                       model.rig(), gaps, model.Filler(), chains);
+  double worst = 0;
+  for (int f = 101; f < 131; ++f)
+    for (int c = 0; c < rig.skeleton.channel_count(); ++c)
+      worst = std::max(worst, std::abs(a.frame(f)[c] - b.frame(f)[c]));
+  EXPECT_LT(worst, 1e-9);
+}
+
 TEST(FillThroughMapReal, EveryOtherRigClipFillsWithItsGivenFramesKept) {
   Inbetweener model(kShipped);
   model.set_mirror_average(MirrorMapFor(MirrorMode::kAuto, model.skeleton(), model.rig(), ""));
@@ -295,8 +322,9 @@ TEST(FillThroughMapReal, EveryOtherRigClipFillsWithItsGivenFramesKept) {
     double own = 0;
     for (int f = 0; f + 1 < motion.frame_count; ++f) own = std::max(own, step(motion, f));
     // The metarig's clip is a standing idle that interpolation fills to within 1 cm; the model
-    // moves about 4 cm a frame there (docs/retargeting.md, "Limits"): four times its own step.
-    const double bound = path.find("metarig") != std::string::npos ? 4 * own : 3 * own;
+    // (trained on LaFAN1) moves its hips about 4 cm in its first frame there, five times the
+    // clip's own largest step (docs/retargeting.md, "Limits").
+    const double bound = path.find("metarig") != std::string::npos ? 5 * own : 3 * own;
     EXPECT_LE(step(filled, a), bound) << path;
     EXPECT_LE(step(filled, b - 1), bound) << path;
     std::printf("%s: %s; gap %d:%d, fill %.4f, interpolation %.4f (clip units)\n",

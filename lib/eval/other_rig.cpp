@@ -63,7 +63,6 @@ OtherRigEval EvaluateOnOtherRig(const std::vector<std::string>& files, Inbetween
                                                    : ReadJointMapFile(options.joint_map, motion);
     if (result.files == 0)
       result.mapping = DescribeMapping(map, motion.skeleton, model_profile.map, model_skeleton);
-    const RigBridge bridge(ProfileOfMotion(motion, map), model_profile, model_fps);
     double ratio = motion.fps() / model_fps;
     if (std::abs(ratio - 1) <= kSameRateTolerance) ratio = 1;
     const int window = static_cast<int>(std::lround(options.window * ratio));
@@ -82,6 +81,10 @@ OtherRigEval EvaluateOnOtherRig(const std::vector<std::string>& files, Inbetween
           std::copy(truth.frame(a), truth.frame(a) + truth.skeleton.channel_count(), zero.frame(f));
         Motion interp = truth;
         InterpolateMotionGaps(&interp, {gap});
+        // As silk fill profiles the clip: from its frames outside this gap.
+        const std::vector<char> given =
+            GivenFrames(motion.frame_count, {{start + a, start + b}}, {});
+        const RigBridge bridge(ProfileOfMotion(motion, map, &given), model_profile, model_fps);
         Motion filled = truth;
         FillMotionThroughMap(&filled, bridge, model.rig(), {gap}, filler, chains);
         sum[0][l] += GapError(truth, zero, gap);
