@@ -37,4 +37,13 @@ void CheckChoice(const std::string& option, const std::string& value,
 // applies it: the value replaces env SILK_GEMM for this process, which every runtime reads.
 void AddGemmOption(boost::program_options::options_description& options);
 
+// What a command that writes clips writes (silk fill, silk retarget): BVH or a feature stream.
+enum class ClipFormat { kBvh, kFeat };
+// --output-format bvh|feat; throws silk::Error for another word.
+ClipFormat ParseClipFormat(const std::string& text);
+// -o's suffix decides (.bvh: BVH, anything else: a feature stream); stdout gets the input's
+// format; --output-format overrides both but must not contradict a .bvh or .feat suffix.
+ClipFormat OutputClipFormat(const std::string& output, const std::string& format_option,
+                            ClipFormat input);
+
 }  // namespace silk::cli

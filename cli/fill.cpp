@@ -34,8 +34,6 @@ namespace {
 
 namespace po = boost::program_options;
 
-enum class Format { kBvh, kFeat };
-
 // The model file used without --model: $SILK_MODEL, else the shipped model installed beside
 // this executable: SILK_MODEL_FROM_BIN (cli/CMakeLists.txt, ../share/silk/models/...) from the
 // folder of /proc/self/exe, in an install tree as in the build tree. `where` says which, for
@@ -64,28 +62,6 @@ PoseFiller ModelFiller(Inbetweener& model, const Skeleton& skeleton, const Featu
   model.CheckInput(skeleton, rig);
   model.set_mirror_average(MirrorMapFor(mirror, skeleton, model.rig(), "--mirror-average"));
   return model.Filler();
-}
-
-Format ParseFormat(const std::string& text) {
-  if (text == "bvh") return Format::kBvh;
-  if (text == "feat") return Format::kFeat;
-  throw Error("--output-format '" + text + "': expected bvh or feat");
-}
-
-// -o's suffix decides (.bvh: BVH, anything else: a feature stream); stdout gets the input's
-// format; --output-format overrides both but must not contradict a .bvh or .feat suffix.
-Format OutputFormat(const std::string& output, const std::string& format_option, Format input) {
-  const std::string lower = Lower(output);
-  if (!format_option.empty()) {
-    const Format format = ParseFormat(format_option);
-    if ((format == Format::kFeat && EndsWith(lower, ".bvh")) ||
-        (format == Format::kBvh && EndsWith(lower, ".feat"))) {
-      throw Error("--output-format " + format_option + " contradicts the suffix of -o " + output);
-    }
-    return format;
-  }
-  if (output == "-") return input;
-  return EndsWith(lower, ".bvh") ? Format::kBvh : Format::kFeat;
 }
 
 std::string Summary(const std::vector<Gap>& gaps, const std::string& method) {
@@ -193,7 +169,7 @@ int Run(const Args& args) {
   const std::string source_name = input == "-" ? "<stdin>" : input;
   const std::string format_option =
       vm.count("output-format") ? vm["output-format"].as<std::string>() : "";
-  if (!format_option.empty()) ParseFormat(format_option);
+  if (!format_option.empty()) ParseClipFormat(format_option);
 
   const std::string bytes = ReadWholeFile(input);
   const bool bvh_input = LooksLikeBvh(bytes);
@@ -201,8 +177,8 @@ int Run(const Args& args) {
     throw Error(source_name + ": neither a BVH file (HIERARCHY) nor a silk feature stream " +
                 "(SILKFEAT)" + (bytes.empty() ? ": the input is empty" : ""));
   }
-  const Format output_format =
-      OutputFormat(output, format_option, bvh_input ? Format::kBvh : Format::kFeat);
+  const ClipFormat output_format =
+      OutputClipFormat(output, format_option, bvh_input ? ClipFormat::kBvh : ClipFormat::kFeat);
   std::unique_ptr<Inbetweener> model;
   if (!interp) {
     if (!vm.count("model") && !std::ifstream(model_path))
@@ -261,12 +237,25 @@ int Run(const Args& args) {
     return control;
   };
 
+  // A filled BVH clip to -o: as BVH, or as a feature stream with `rig` (nullptr: detected).
+  auto write_motion = [&](const Motion& motion, const FeatureRig* rig) {
+    if (output_format == ClipFormat::kBvh) {
+      WriteFileAtomically(output, FormatBvh(motion));
+      return;
+    }
+    FeatureClip clip;
+    clip.header.skeleton = motion.skeleton;
+    clip.header.frame_time = motion.frame_time;
+    clip.header.rig = rig ? *rig : DetectFeatureRig(motion);
+    clip.poses = PosesOf(motion, clip.header.rig);
+    WriteFileAtomically(output, FormatFeatureStream(clip));
+  };
   const std::string joint_map_option = vm["joint-map"].as<std::string>();
   std::string mapping;  // the stderr line of a fill through the joint map
   if (bvh_input) {
     Motion motion = ParseBvh(bytes, source_name);
     // A model compares names through JSON; a feature stream stores them as JSON.
-    if (!interp || output_format == Format::kFeat) CheckUtf8Names(motion.skeleton, source_name);
+    if (!interp || output_format == ClipFormat::kFeat) CheckUtf8Names(motion.skeleton, source_name);
     gaps = ValidateGaps(gaps, motion.frame_count);
     if (model && !SameJointTree(motion.skeleton, model->skeleton())) {
       // Another rig: retargeted onto the model's skeleton, filled there, and mapped back.
@@ -307,21 +296,12 @@ int Run(const Args& args) {
                            ModelFiller(*model, model_skeleton, model->rig(), mirror_average),
                            FindIkChains(model_skeleton, ik_mode), control);
       mapping = DescribeMapping(input_map, motion.skeleton, model_profile.map, model_skeleton);
-      if (output_format == Format::kBvh) {
-        WriteFileAtomically(output, FormatBvh(motion));
-      } else {
-        FeatureClip clip;
-        clip.header.skeleton = motion.skeleton;
-        clip.header.frame_time = motion.frame_time;
-        clip.header.rig = DetectFeatureRig(motion);
-        clip.poses = PosesOf(motion, clip.header.rig);
-        WriteFileAtomically(output, FormatFeatureStream(clip));
-      }
+      write_motion(motion, nullptr);
     } else {
       const std::vector<IkChain> chains =
           vm.count("ik-chains") ? ParseIkChains(motion.skeleton, vm["ik-chains"].as<std::string>())
                                 : FindIkChains(motion.skeleton, ik_mode);
-      const bool need_rig = !interp || output_format == Format::kFeat || control_wanted;
+      const bool need_rig = !interp || output_format == ClipFormat::kFeat || control_wanted;
       // Poses for a model are computed with the rig it was trained with.
       const FeatureRig rig = model      ? model->rig()
                              : need_rig ? DetectFeatureRig(motion)
@@ -342,16 +322,7 @@ int Run(const Args& args) {
         FillMotion(&motion, rig, gaps, ModelFiller(*model, motion.skeleton, rig, mirror_average),
                    chains);
       }
-      if (output_format == Format::kBvh) {
-        WriteFileAtomically(output, FormatBvh(motion));
-      } else {
-        FeatureClip clip;
-        clip.header.skeleton = motion.skeleton;
-        clip.header.frame_time = motion.frame_time;
-        clip.header.rig = rig;
-        clip.poses = PosesOf(motion, rig);
-        WriteFileAtomically(output, FormatFeatureStream(clip));
-      }
+      write_motion(motion, &rig);
     }
   } else {
     FeatureClip clip = ParseFeatureStream(bytes, source_name);
@@ -369,7 +340,7 @@ int Run(const Args& args) {
                                   : ModelFiller(*model, skeleton, clip.header.rig, mirror_average);
     const FillControl control = make_control(skeleton, clip.header.rig, &clip.poses, gaps);
     FillPoses(&clip.poses, 1.0 / clip.header.frame_time, gaps, filler, control);
-    if (output_format == Format::kFeat) {
+    if (output_format == ClipFormat::kFeat) {
       WriteFileAtomically(output, FormatFeatureStream(clip));
     } else {
       ReconstructOptions reconstruct;

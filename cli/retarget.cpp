@@ -38,8 +38,6 @@ namespace {
 namespace po = boost::program_options;
 namespace fs = std::filesystem;
 
-enum class Format { kBvh, kFeat };
-
 std::string Number(double value) {
   std::ostringstream s;
   s.precision(4);
@@ -55,29 +53,6 @@ bool LooksLikeSafetensors(const std::string& bytes) {
   uint64_t length = 0;
   for (int i = 7; i >= 0; --i) length = (length << 8) | static_cast<unsigned char>(bytes[i]);
   return bytes[8] == '{' && length <= bytes.size() - 8;
-}
-
-Format ParseFormat(const std::string& text) {
-  if (text == "bvh") return Format::kBvh;
-  if (text == "feat") return Format::kFeat;
-  throw Error("--output-format '" + text + "': expected bvh or feat");
-}
-
-// As silk fill: -o's suffix decides (.bvh: BVH, anything else: a feature stream); stdout gets
-// the input's format; --output-format overrides both but must not contradict a .bvh or .feat
-// suffix.
-Format OutputFormat(const std::string& output, const std::string& format_option, Format input) {
-  const std::string lower = Lower(output);
-  if (!format_option.empty()) {
-    const Format format = ParseFormat(format_option);
-    if ((format == Format::kFeat && EndsWith(lower, ".bvh")) ||
-        (format == Format::kBvh && EndsWith(lower, ".feat"))) {
-      throw Error("--output-format " + format_option + " contradicts the suffix of -o " + output);
-    }
-    return format;
-  }
-  if (output == "-") return input;
-  return EndsWith(lower, ".bvh") ? Format::kBvh : Format::kFeat;
 }
 
 // The rig clips are carried onto.
@@ -142,13 +117,13 @@ struct Input {
 };
 
 // The clip of an input's bytes: a BVH file, or a feature stream rebuilt as a Motion.
-Motion MotionOfBytes(const std::string& bytes, const std::string& name, Format* format) {
+Motion MotionOfBytes(const std::string& bytes, const std::string& name, ClipFormat* format) {
   if (LooksLikeBvh(bytes)) {
-    *format = Format::kBvh;
+    *format = ClipFormat::kBvh;
     return ParseBvh(bytes, name);
   }
   if (LooksLikeFeatureStream(bytes)) {
-    *format = Format::kFeat;
+    *format = ClipFormat::kFeat;
     const FeatureClip clip = ParseFeatureStream(bytes, name);
     return MotionOfPoses(clip.poses, clip.header.skeleton, clip.header.frame_time);
   }
@@ -184,8 +159,8 @@ Motion Convert(const Motion& motion, const Plan& plan, double fps) {
   return RetargetMotion(ResampleMotion(motion, fps), *plan.retargeter);
 }
 
-std::string Encode(const Motion& motion, Format format, const Target& target) {
-  if (format == Format::kBvh) return FormatBvh(motion);
+std::string Encode(const Motion& motion, ClipFormat format, const Target& target) {
+  if (format == ClipFormat::kBvh) return FormatBvh(motion);
   CheckUtf8Names(motion.skeleton, target.path);
   FeatureClip clip;
   clip.header.skeleton = motion.skeleton;
@@ -284,7 +259,7 @@ int Run(const Args& args) {
   if (output.empty()) throw Error("-o: expected a file, a folder or -");
   const std::string format_option =
       vm.count("output-format") ? vm["output-format"].as<std::string>() : "";
-  if (!format_option.empty()) ParseFormat(format_option);
+  if (!format_option.empty()) ParseClipFormat(format_option);
   std::optional<double> fps_option;
   if (vm.count("fps")) {
     const double fps = vm["fps"].as<double>();
@@ -321,18 +296,18 @@ int Run(const Args& args) {
   std::error_code ec;
   const bool output_is_folder = output != "-" && fs::is_directory(output, ec);
   const bool folder_mode = folder_input || inputs.size() > 1 || (output_is_folder && inputs[0].path != "-");
-  Format folder_format = Format::kBvh;
+  ClipFormat folder_format = ClipFormat::kBvh;
   if (folder_mode) {
     if (!output_given || output == "-")
       throw Error(std::string(folder_input ? "a folder input writes" : "several inputs write") +
                   " a folder: pass -o FOLDER");
     if (fs::exists(output, ec) && !output_is_folder)
       throw Error("-o " + output + ": not a folder (a folder input or several inputs write one)");
-    folder_format = format_option.empty() ? Format::kBvh : ParseFormat(format_option);
+    folder_format = format_option.empty() ? ClipFormat::kBvh : ParseClipFormat(format_option);
     std::map<std::string, std::string> taken;  // output file -> the input that writes it
     for (Input& input : inputs) {
       const std::string file =
-          fs::path(input.path).stem().string() + (folder_format == Format::kBvh ? ".bvh" : ".feat");
+          fs::path(input.path).stem().string() + (folder_format == ClipFormat::kBvh ? ".bvh" : ".feat");
       input.output = (fs::path(output) / file).string();
       const auto [at, inserted] = taken.emplace(file, input.path);
       if (!inserted)
@@ -352,9 +327,9 @@ int Run(const Args& args) {
 
   if (!folder_mode) {
     const Input& input = inputs[0];
-    Format input_format = Format::kBvh;
+    ClipFormat input_format = ClipFormat::kBvh;
     const Motion motion = MotionOfBytes(ReadWholeFile(input.path), input.name, &input_format);
-    const Format format = OutputFormat(output, format_option, input_format);
+    const ClipFormat format = OutputClipFormat(output, format_option, input_format);
     const Plan plan = PlanClip(motion, input.name, joint_map_file, target);
     const Motion out = Convert(motion, plan, out_fps);
     WriteFileAtomically(output, Encode(out, format, target));
@@ -364,7 +339,7 @@ int Run(const Args& args) {
 
   // Folder mode: every input's map is checked first, so that a bad clip writes nothing.
   for (const Input& input : inputs) {
-    Format input_format = Format::kBvh;
+    ClipFormat input_format = ClipFormat::kBvh;
     const Motion motion = MotionOfBytes(ReadWholeFile(input.path), input.name, &input_format);
     PlanClip(motion, input.name, joint_map_file, target);
   }
@@ -375,7 +350,7 @@ int Run(const Args& args) {
   const int count = static_cast<int>(inputs.size());
   for (int i = 0; i < count; ++i) {
     const Input& input = inputs[i];
-    Format input_format = Format::kBvh;
+    ClipFormat input_format = ClipFormat::kBvh;
     const Motion motion = MotionOfBytes(ReadWholeFile(input.path), input.name, &input_format);
     const Plan plan = PlanClip(motion, input.name, joint_map_file, target);
     const Motion out = Convert(motion, plan, out_fps);

@@ -12,6 +12,7 @@
 #include "dataio/fk.h"
 #include "lib/util/atomic_file.h"
 #include "lib/util/error.h"
+#include "lib/util/text.h"
 
 namespace silk {
 
@@ -149,10 +150,6 @@ const std::set<std::string>& KnownBases() {
   return kKnown;
 }
 
-std::string LowerAscii(std::string text) {
-  for (char& c : text) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return text;
-}
 
 bool StartsWith(const std::string& text, const std::string& prefix) {
   return text.size() > prefix.size() && text.compare(0, prefix.size(), prefix) == 0;
@@ -182,13 +179,13 @@ NameParts SplitJointName(const std::string& name) {
   std::string token;
   for (char c : rest) {
     if (c == '_' || c == '.' || c == ' ' || c == '-' || c == '\t') {
-      if (!token.empty()) tokens.push_back(LowerAscii(token));
+      if (!token.empty()) tokens.push_back(Lower(token));
       token.clear();
     } else {
       token += c;
     }
   }
-  if (!token.empty()) tokens.push_back(LowerAscii(token));
+  if (!token.empty()) tokens.push_back(Lower(token));
   // A Biped prefix ("Bip01 L Thigh", "ValveBiped.Bip01_L_Thigh") and whatever precedes it.
   for (size_t i = 0; i < tokens.size(); ++i) {
     if (IsBipedToken(tokens[i])) {
@@ -896,7 +893,7 @@ bool SplitFields(const std::string& line, std::vector<std::string>* fields, std:
 const char* SlotName(int slot) { return slot >= 0 && slot < kSlotCount ? kSlotNames[slot] : "?"; }
 
 int ParseSlotName(const std::string& name) {
-  const std::string lower = LowerAscii(name);
+  const std::string lower = Lower(name);
   if (lower == "spine") return kSpine1;
   if (lower == "neck") return kNeck1;
   for (int s = 0; s < kSlotCount; ++s)

@@ -580,12 +580,17 @@ Motion SampleMotion(const Motion& motion, const std::vector<double>& positions, 
   return out;
 }
 
+double FramesPerFrame(double from_fps, double to_fps) {
+  const double ratio = from_fps / to_fps;
+  return std::abs(ratio - 1) <= kSameRateTolerance ? 1.0 : ratio;
+}
+
 Motion ResampleMotion(const Motion& motion, double fps) {
   if (!(fps >= kMinFramesPerSecond))
     throw Error("retarget: " + std::to_string(fps) + " fps is below the " +
                 std::to_string(static_cast<int>(kMinFramesPerSecond)) + " fps silk works with");
-  const double step = motion.fps() / fps;  // source frames per output frame
-  if (std::abs(step - 1) <= kSameRateTolerance) {
+  const double step = FramesPerFrame(motion.fps(), fps);  // source frames per output frame
+  if (step == 1) {
     Motion same = motion;
     same.frame_time = 1.0 / fps;
     return same;

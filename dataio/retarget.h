@@ -114,5 +114,8 @@ Motion SampleMotion(const Motion& motion, const std::vector<double>& positions, 
 Motion ResampleMotion(const Motion& motion, double fps);
 inline constexpr double kMinFramesPerSecond = 10.0;
 inline constexpr double kSameRateTolerance = 1e-3;  // relative
+// Frames at `from_fps` per frame at `to_fps`: exactly 1 for rates the same to within
+// kSameRateTolerance, the one rule for "the same frame rate".
+double FramesPerFrame(double from_fps, double to_fps);
 
 }  // namespace silk

@@ -159,12 +159,25 @@ bool Skeleton::operator==(const Skeleton& other) const {
   return true;
 }
 
-bool SameJointTree(const Skeleton& a, const Skeleton& b) {
-  if (a.joint_count() != b.joint_count()) return false;
-  for (int j = 0; j < a.joint_count(); ++j)
-    if (a.joints[j].name != b.joints[j].name || a.joints[j].parent != b.joints[j].parent)
-      return false;
-  return true;
+std::string JointTreeDifference(const Skeleton& a, const Skeleton& b) {
+  if (a.joint_count() != b.joint_count()) {
+    return std::to_string(b.joint_count()) + " joints instead of " +
+           std::to_string(a.joint_count());
+  }
+  for (int j = 0; j < a.joint_count(); ++j) {
+    if (a.joints[j].name != b.joints[j].name) {
+      return "joint " + std::to_string(j) + " is '" + b.joints[j].name + "' instead of '" +
+             a.joints[j].name + "'";
+    }
+    if (a.joints[j].parent != b.joints[j].parent) {
+      return "joint " + std::to_string(j) + " '" + a.joints[j].name + "' has parent " +
+             std::to_string(b.joints[j].parent) + " instead of " +
+             std::to_string(a.joints[j].parent);
+    }
+  }
+  return "";
 }
+
+bool SameJointTree(const Skeleton& a, const Skeleton& b) { return JointTreeDifference(a, b).empty(); }
 
 }  // namespace silk

@@ -45,8 +45,10 @@ struct Skeleton {
 };
 
 // Whether two skeletons have the same joints by name, in the same order, with the same parents
-// (what a model compares: offsets and channels may differ).
+// (what a model compares: offsets and channels may differ); JointTreeDifference: "" if so, else
+// the first difference of `b` from `a` ("joint 3 is 'X' instead of 'Y'", ...).
 bool SameJointTree(const Skeleton& a, const Skeleton& b);
+std::string JointTreeDifference(const Skeleton& a, const Skeleton& b);
 
 // A BVH clip: skeleton plus the raw channel values (degrees and file units), frame-major.
 struct Motion {

@@ -29,16 +29,7 @@ using Result = test::ShellResult;
 
 // Runs a bash command line (with pipefail) in which "silk" stands for the executable.
 Result Bash(const std::string& line) {
-  std::string script;
-  for (size_t i = 0; i < line.size(); ++i) {
-    if (line.compare(i, 5, "silk ") == 0 && (i == 0 || line[i - 1] == ' ' || line[i - 1] == '(')) {
-      script += "\"$SILK\" ";
-      i += 4;
-    } else {
-      script += line[i];
-    }
-  }
-  return test::RunShell(script, kTmp + "stderr.txt");
+  return test::RunShell(test::WithSilk(line), kTmp + "stderr.txt");
 }
 
 bool Exists(const std::string& path) { return std::ifstream(path).good(); }

@@ -69,6 +69,21 @@ inline pid_t SpawnSilk(const std::vector<std::string>& args, const std::string& 
 // cache: lib/compute/program_cache.cpp).
 inline constexpr char kCompileNotice[] = "silk: compiling OpenCL kernels for ";
 
+// `line` for RunShell with each word "silk " (at the start, after a space or '(') replaced by
+// "$SILK ", the executable under test.
+inline std::string WithSilk(const std::string& line) {
+  std::string script;
+  for (size_t i = 0; i < line.size(); ++i) {
+    if (line.compare(i, 5, "silk ") == 0 && (i == 0 || line[i - 1] == ' ' || line[i - 1] == '(')) {
+      script += "\"$SILK\" ";
+      i += 4;
+    } else {
+      script += line[i];
+    }
+  }
+  return script;
+}
+
 // The lines of a command's stderr without the compile notice: what "one error line" counts,
 // whatever the state of the kernel cache (a model run compiles the programs of its window
 // length on first use).

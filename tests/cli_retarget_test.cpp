@@ -36,17 +36,8 @@ using Result = test::ShellResult;
 
 // Runs a bash command line (with pipefail) in which "silk " stands for the executable.
 Result Bash(const std::string& line) {
-  std::string script;
-  for (size_t i = 0; i < line.size(); ++i) {
-    if (line.compare(i, 5, "silk ") == 0 && (i == 0 || line[i - 1] == ' ' || line[i - 1] == '(')) {
-      script += "\"$SILK\" ";
-      i += 4;
-    } else {
-      script += line[i];
-    }
-  }
   fs::create_directories(kTmp);
-  return test::RunShell(script, (kTmp / "stderr.txt").string());
+  return test::RunShell(test::WithSilk(line), (kTmp / "stderr.txt").string());
 }
 
 std::string Tmp(const std::string& name) { return (kTmp / name).string(); }

@@ -11,6 +11,7 @@
 
 #include "dataio/bvh.h"
 #include "dataio/joint_map.h"
+#include "tests/joint_map_test_util.h"
 
 namespace silk {
 namespace {
@@ -19,21 +20,8 @@ namespace fs = std::filesystem;
 
 const std::string kData = SILK_SHARED_DATA;
 
-std::string Describe(const JointMap& map, const Skeleton& skeleton) {
-  std::string out;
-  for (int s = 0; s < kSlotCount; ++s) {
-    if (map.joint[s] < 0) continue;
-    if (!out.empty()) out += ' ';
-    out += std::string(SlotName(s)) + "=" + skeleton.joints[map.joint[s]].name;
-  }
-  return out;
-}
-
-std::string UnmappedNames(const JointMap& map, const Skeleton& skeleton) {
-  std::string out;
-  for (int j : map.unmapped(skeleton)) out += (out.empty() ? "" : " ") + skeleton.joints[j].name;
-  return out;
-}
+using test::Describe;
+using test::UnmappedNames;
 
 Motion Renamed(Motion m) {
   for (int j = 0; j < m.skeleton.joint_count(); ++j)

@@ -98,19 +98,29 @@ struct RoundTrip {
   double mean() const { return angle_sum / bones; }
 };
 
-TEST(RetargetReal, LafanToBandaiAndBackKeepsBoneDirectionsAndTheRootPath) {
-  const RigProfile bandai = ProfileOf(ReadBvhFile(kBandaiReference));
+// Every clip of `folder` retargeted onto `reference`'s rig and back, every `step`-th frame,
+// printed as "LABEL, N clips: ...".
+RoundTrip RoundTripOf(const std::string& folder, const std::string& reference, int step,
+                      const char* label, int* clips) {
+  const RigProfile other = ProfileOf(ReadBvhFile(reference));
   RoundTrip trip;
-  int takes = 0;
-  for (const std::string& path : BvhFiles(kData + "/lafan1")) {
+  *clips = 0;
+  for (const std::string& path : BvhFiles(folder)) {
     const Motion motion = ReadBvhFile(path);
-    trip.Add(motion, ProfileOf(motion), bandai, 25);
-    ++takes;
+    trip.Add(motion, ProfileOf(motion), other, step);
+    ++*clips;
   }
-  std::printf("LaFAN1 -> Bandai -> LaFAN1, %d takes: bone directions mean %.4f, worst %.4f deg "
-              "(limbs and neck %.4f, spine %.4f); %ld of %ld bones over 5 deg; root path worst %.5f cm\n",
-              takes, trip.mean(), trip.angle_max, trip.limb_max, trip.spine_max, trip.over_5,
-              trip.bones, trip.root_max);
+  std::printf("%s, %d %s: bone directions mean %.4f, worst %.4f deg (limbs and neck %.4f, spine "
+              "%.4f); %ld of %ld bones over 5 deg; root path worst %.5f cm\n",
+              label, *clips, *clips == 27 ? "takes" : "clips", trip.mean(), trip.angle_max,
+              trip.limb_max, trip.spine_max, trip.over_5, trip.bones, trip.root_max);
+  return trip;
+}
+
+TEST(RetargetReal, LafanToBandaiAndBackKeepsBoneDirectionsAndTheRootPath) {
+  int takes = 0;
+  const RoundTrip trip =
+      RoundTripOf(kData + "/lafan1", kBandaiReference, 25, "LaFAN1 -> Bandai -> LaFAN1", &takes);
   EXPECT_EQ(takes, 27);
   EXPECT_LT(trip.mean(), 1.0);
   EXPECT_LT(trip.limb_max, 5.0);
@@ -121,18 +131,9 @@ TEST(RetargetReal, LafanToBandaiAndBackKeepsBoneDirectionsAndTheRootPath) {
 }
 
 TEST(RetargetReal, BandaiToLafanAndBackKeepsBoneDirectionsAndTheRootPath) {
-  const RigProfile lafan = ProfileOf(ReadBvhFile(kLafanReference));
-  RoundTrip trip;
   int clips = 0;
-  for (const std::string& path : BvhFiles(kData + "/bandai-namco-1")) {
-    const Motion motion = ReadBvhFile(path);
-    trip.Add(motion, ProfileOf(motion), lafan, 10);
-    ++clips;
-  }
-  std::printf("Bandai -> LaFAN1 -> Bandai, %d clips: bone directions mean %.4f, worst %.4f deg "
-              "(limbs and neck %.4f, spine %.4f); %ld of %ld bones over 5 deg; root path worst %.5f cm\n",
-              clips, trip.mean(), trip.angle_max, trip.limb_max, trip.spine_max, trip.over_5,
-              trip.bones, trip.root_max);
+  const RoundTrip trip = RoundTripOf(kData + "/bandai-namco-1", kLafanReference, 10,
+                                     "Bandai -> LaFAN1 -> Bandai", &clips);
   EXPECT_EQ(clips, 174);
   EXPECT_LT(trip.mean(), 1.0);
   EXPECT_LT(trip.limb_max, 5.0);

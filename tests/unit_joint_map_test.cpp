@@ -13,6 +13,7 @@
 
 #include "dataio/bvh.h"
 #include "dataio/joint_map.h"
+#include "tests/joint_map_test_util.h"
 #include "dataio/rotation.h"
 #include "lib/util/error.h"
 
@@ -160,22 +161,8 @@ HumanoidNames MotionBuilderNames(const std::string& prefix, const std::string& t
   return n;
 }
 
-// "slot=joint" for every filled slot, in slot order: one string to compare a whole map.
-std::string Describe(const JointMap& map, const Skeleton& skeleton) {
-  std::string out;
-  for (int s = 0; s < kSlotCount; ++s) {
-    if (map.joint[s] < 0) continue;
-    if (!out.empty()) out += ' ';
-    out += std::string(SlotName(s)) + "=" + skeleton.joints[map.joint[s]].name;
-  }
-  return out;
-}
-
-std::string UnmappedNames(const JointMap& map, const Skeleton& skeleton) {
-  std::string out;
-  for (int j : map.unmapped(skeleton)) out += (out.empty() ? "" : " ") + skeleton.joints[j].name;
-  return out;
-}
+using test::Describe;
+using test::UnmappedNames;
 
 std::string ErrorOf(const std::function<void()>& f) {
   try {

@@ -63,8 +63,7 @@ OtherRigEval EvaluateOnOtherRig(const std::vector<std::string>& files, Inbetween
                                                    : ReadJointMapFile(options.joint_map, motion);
     if (result.files == 0)
       result.mapping = DescribeMapping(map, motion.skeleton, model_profile.map, model_skeleton);
-    double ratio = motion.fps() / model_fps;
-    if (std::abs(ratio - 1) <= kSameRateTolerance) ratio = 1;
+    const double ratio = FramesPerFrame(motion.fps(), model_fps);
     const int window = static_cast<int>(std::lround(options.window * ratio));
     const int offset = std::max(1, static_cast<int>(std::lround(options.offset * ratio)));
     const int a = static_cast<int>(std::ceil((kContextFrames - 1) * ratio - 1e-9));

@@ -55,9 +55,7 @@ void FillMotionThroughMap(Motion* motion, const RigBridge& bridge, const Feature
   const int joints = skeleton.joint_count();
   const int channels = skeleton.channel_count();
   const double model_frame_time = 1.0 / bridge.model_fps;
-  // Input frames per model frame (1 for rates the same to within kSameRateTolerance).
-  double ratio = motion->fps() / bridge.model_fps;
-  if (std::abs(ratio - 1) <= kSameRateTolerance) ratio = 1;
+  const double ratio = FramesPerFrame(motion->fps(), bridge.model_fps);  // per model frame
   const std::vector<int> keys = ValidateKeys(control.keys, gaps);
   std::vector<std::pair<int, std::vector<double>>> written;  // frame, channel values
   for (const Gap& gap : gaps) {

@@ -41,26 +41,6 @@ std::string FileStem(const std::string& path) {
   return name;
 }
 
-// Empty if the two skeletons have the same joint names and parents, else the first difference.
-std::string SkeletonDifference(const Skeleton& a, const Skeleton& b) {
-  if (a.joint_count() != b.joint_count()) {
-    return std::to_string(b.joint_count()) + " joints instead of " +
-           std::to_string(a.joint_count());
-  }
-  for (int j = 0; j < a.joint_count(); ++j) {
-    if (a.joints[j].name != b.joints[j].name) {
-      return "joint " + std::to_string(j) + " is '" + b.joints[j].name + "' instead of '" +
-             a.joints[j].name + "'";
-    }
-    if (a.joints[j].parent != b.joints[j].parent) {
-      return "joint " + std::to_string(j) + " '" + a.joints[j].name + "' has parent " +
-             std::to_string(b.joints[j].parent) + " instead of " +
-             std::to_string(a.joints[j].parent);
-    }
-  }
-  return "";
-}
-
 std::string FeatureOptionsKey(const DataOptions& options) {
   return std::string(kCacheVersion) + "|pose_space=" + ToString(options.pose_space);
 }
@@ -181,19 +161,8 @@ TrainingCorpus LoadTakes(const std::vector<std::string>& bvh_files, const std::s
   auto target_of_first = [&]() -> const TrainingSkeleton* {
     if (onto) return onto;
     if (corpus.takes.empty()) return nullptr;
-    if (!target) {
-      const std::string& first = corpus.takes.front().path;
-      const Motion motion = ReadBvhFile(first);
-      target = std::make_unique<TrainingSkeleton>();
-      target->skeleton = corpus.skeleton;
-      target->rig = corpus.rig;
-      target->fps = 1.0 / first_frame_time;
-      try {
-        target->profile = ProfileOfMotion(motion, FindJointMap(motion));
-      } catch (const Error& e) {
-        throw Error(first + " (the skeleton being trained): " + e.what());
-      }
-    }
+    if (!target)
+      target = std::make_unique<TrainingSkeleton>(TrainingSkeletonOfFile(corpus.takes.front().path));
     return target.get();
   };
   for (const std::string& path : bvh_files) {
@@ -244,7 +213,7 @@ TrainingCorpus LoadTakes(const std::vector<std::string>& bvh_files, const std::s
       first_frame_time = clip.header.frame_time;
     } else {
       const std::string& first = corpus.takes.front().path;
-      std::string difference = SkeletonDifference(corpus.skeleton, clip.header.skeleton);
+      std::string difference = JointTreeDifference(corpus.skeleton, clip.header.skeleton);
       if (!difference.empty()) {
         throw Error(path + " has a different skeleton than " + first + " (" + difference +
                     "): train on one skeleton at a time");

@@ -190,6 +190,17 @@ def bvh_positions(path, frames):
     return out
 
 
+def failed_fill():
+    """Runs the model fill that is to fail; returns (and prints) the error Blender raised."""
+    error = ""
+    try:
+        bpy.ops.silk.fill(method="MODEL")
+    except RuntimeError as e:
+        error = str(e)
+    print("  reported: " + error.strip())
+    return error
+
+
 def max_error(p, q, frames):
     return max((p[f][n] - q[f][n]).length for f in frames for n in q[f])
 
@@ -276,12 +287,7 @@ check(curve_state(action) == state_before, "one undo restores the action exactly
 stage("missing silk")
 prefs = bpy.context.preferences.addons["silk_inbetween"].preferences
 prefs.silk_path = os.path.join(TMP, "no-such-dir", "silk")
-error = ""
-try:
-    bpy.ops.silk.fill(method="MODEL")
-except RuntimeError as e:
-    error = str(e)
-print("  reported: " + error.strip())
+error = failed_fill()
 reports = silk_inbetween.last_reports
 check(len(reports) == 1 and reports[0][0] == "ERROR" and "silk not found" in reports[0][1]
       and error.strip().count("\n") == 0 and "Traceback" not in error,
@@ -314,12 +320,7 @@ for fc in tentacle.animation_data.action.fcurves:
         if A + 1 < fc.keyframe_points[k].co.x < B + 1:
             fc.keyframe_points.remove(fc.keyframe_points[k])
 wave_before = curve_state(tentacle.animation_data.action)
-error = ""
-try:
-    bpy.ops.silk.fill(method="MODEL")
-except RuntimeError as e:
-    error = str(e)
-print("  reported: " + error.strip())
+error = failed_fill()
 reports = silk_inbetween.last_reports
 check(len(reports) == 1 and reports[0][0] == "ERROR" and reports[0][1].startswith("silk fill")
       and "Traceback" not in error, "an unmappable rig is one error report")
