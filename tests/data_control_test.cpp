@@ -18,6 +18,7 @@
 #include "lib/model/model_io.h"
 #include "lib/train/trainer.h"
 #include "lib/util/error.h"
+#include "lib/util/sha256.h"
 #include "lib/windows/contacts.h"
 #include "lib/windows/gaps.h"
 
@@ -292,7 +293,8 @@ TEST(ControlFineTune, ContinuesTheOptimiserOfTheRunItStartsFrom) {
   Train(r);
   const ModelFile resumed = LoadModelFile(f.out);
   EXPECT_EQ(resumed.meta.training_step, 4);
-  EXPECT_EQ(resumed.meta.training_options.at("init_from"), o.out);
+  EXPECT_EQ(resumed.meta.training_options.at("init_from"), fs::path(o.out).filename().string());
+  EXPECT_EQ(resumed.meta.training_options.at("init_from_sha256"), Sha256HexOfFile(o.out));
   EXPECT_EQ(resumed.meta.training_options.at("init_from_step"), 3);
 }
 

@@ -25,6 +25,7 @@
 #include "lib/train/shards.h"
 #include "lib/util/atomic_file.h"
 #include "lib/util/error.h"
+#include "lib/util/sha256.h"
 #include "lib/util/text.h"
 
 namespace silk {
@@ -472,7 +473,9 @@ void TrainingRun::LoadData() {
     training_options_["known_root"] = o_.known_root;
   }
   if (init_) {
-    training_options_["init_from"] = o_.init_from;
+    // By file name and checksum: the path is the training machine's and means nothing elsewhere.
+    training_options_["init_from"] = std::filesystem::path(o_.init_from).filename().string();
+    training_options_["init_from_sha256"] = Sha256HexOfFile(o_.init_from);
     training_options_["init_from_step"] = init_->meta.training_step;
   }
   nlohmann::json validation_names = nlohmann::json::array();
@@ -564,7 +567,7 @@ void TrainingRun::Resume() {
     throw Error(resume_path_ + ": rng is not a generator state (a damaged resume file)");
   norm_ = NormalisationOf(checkpoint.model);
   // A resumed fine-tune goes on saying where it started (--init-from is not repeated).
-  for (const char* key : {"init_from", "init_from_step"}) {
+  for (const char* key : {"init_from", "init_from_sha256", "init_from_step"}) {
     const nlohmann::json& options = checkpoint.model.meta.training_options;
     if (options.contains(key)) training_options_[key] = options.at(key);
   }

@@ -1,4 +1,4 @@
-# Errors, atomic files, text helpers, cache folders and the build info: what every other
+# Errors, atomic files, text helpers, cache folders, SHA-256 and the build info: what every other
 # target uses.
 
 # The version and git commit (lib/util/build_info.h), checked before every build: a new
@@ -14,7 +14,7 @@ add_custom_target(silk_build_info
   COMMENT "Checking the git commit for the build info"
   VERBATIM)
 
-add_library(silk_util STATIC error.cpp atomic_file.cpp cache_folder.cpp text.cpp
+add_library(silk_util STATIC error.cpp atomic_file.cpp cache_folder.cpp text.cpp sha256.cpp
                             ${SILK_BUILD_INFO_CPP})
 add_dependencies(silk_util silk_build_info)
 target_include_directories(silk_util PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
