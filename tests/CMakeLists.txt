@@ -89,6 +89,10 @@ foreach(src IN LISTS SILK_TEST_SOURCES)
     gtest_discover_tests(${name}
       DISCOVERY_TIMEOUT 60
       TEST_SUFFIX "${suffix}"
+      # A parameterised test is named by its suite's name generator (Rows7_Cols37), not by
+      # gtest's print of the parameter: CMake's pretty values turn an unprintable struct into
+      # "16-byte object <01-00 ...>", and keep it after a generated name too.
+      NO_PRETTY_VALUES
       # Tests of one binary share its scratch files and run one at a time (RESOURCE_LOCK);
       # different binaries still run in parallel.
       PROPERTIES LABELS ${label}

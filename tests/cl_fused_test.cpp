@@ -38,6 +38,11 @@ struct LinearShape {
     return std::string(op) + " " + std::to_string(rows) + "x" + std::to_string(in) + "->" +
            std::to_string(out);
   }
+  // The test's name: "Rows7_In37_Out13".
+  std::string CaseName() const {
+    return "Rows" + std::to_string(rows) + "_In" + std::to_string(in) + "_Out" +
+           std::to_string(out);
+  }
 };
 
 // x W^T + b in double.
@@ -139,7 +144,10 @@ INSTANTIATE_TEST_SUITE_P(Shapes, LinearReluTest,
                                            LinearShape{130, 16, 8},
                                            // in >= 97: the CPU backend masks dy, writes d_pre
                                            // and sums it as it packs d_pre^T
-                                           LinearShape{150, 131, 29}, LinearShape{65, 128, 24}));
+                                           LinearShape{150, 131, 29}, LinearShape{65, 128, 24}),
+                         [](const ::testing::TestParamInfo<LinearShape>& info) {
+                           return info.param.CaseName();
+                         });
 
 TEST(LinearRelu, RejectsMismatchedShapes) {
   Tensor x = MakeTensor(Rt(), {7, 13});
@@ -284,7 +292,10 @@ INSTANTIATE_TEST_SUITE_P(
     Shapes, BiasResidualLayerNormTest,
     ::testing::Values(StreamCase{{1, 13, 13}, true}, StreamCase{{7, 16, 37}, true},
                       StreamCase{{41, 13, 16}, true}, StreamCase{{64, 37, 40}, false},
-                      StreamCase{{9, 24, 300}, true}, StreamCase{{5, 8, 13}, false}));
+                      StreamCase{{9, 24, 300}, true}, StreamCase{{5, 8, 13}, false}),
+    [](const ::testing::TestParamInfo<StreamCase>& info) {
+      return info.param.linear.CaseName() + (info.param.has_residual ? "_Residual" : "_NoResidual");
+    });
 
 TEST(BiasResidualLayerNorm, RejectsMismatchedShapes) {
   Tensor h = MakeTensor(Rt(), {7, 16});

@@ -131,7 +131,14 @@ INSTANTIATE_TEST_SUITE_P(OddShapes, LinearTest,
                                            LinearCase{{2, 7, 13}, 37},
                                            // in >= 97 (4 panels): the CPU backend packs dy^T
                                            // and sums its columns as it packs (3 row blocks)
-                                           LinearCase{{150, 131}, 29}));
+                                           LinearCase{{150, 131}, 29}),
+                         [](const ::testing::TestParamInfo<LinearCase>& info) {
+                           // "X2x7x13_Out37": the input's shape, the output width.
+                           std::string name = "X";
+                           for (size_t i = 0; i < info.param.x_shape.size(); ++i)
+                             name += (i ? "x" : "") + std::to_string(info.param.x_shape[i]);
+                           return name + "_Out" + std::to_string(info.param.out);
+                         });
 
 TEST(Linear, RejectsMismatchedShapes) {
   Tensor x = MakeTensor(Rt(), {7, 13});
@@ -147,6 +154,11 @@ TEST(Linear, RejectsMismatchedShapes) {
 struct RowsCols {
   int64_t rows, cols;
 };
+
+// The test's name: "Rows7_Cols37".
+std::string RowsColsName(const ::testing::TestParamInfo<RowsCols>& info) {
+  return "Rows" + std::to_string(info.param.rows) + "_Cols" + std::to_string(info.param.cols);
+}
 
 class LayerNormTest : public ::testing::TestWithParam<RowsCols> {};
 
@@ -221,7 +233,8 @@ TEST_P(LayerNormTest, ForwardBackwardMatchReferenceAndFiniteDifferences) {
 
 INSTANTIATE_TEST_SUITE_P(OddShapes, LayerNormTest,
                          ::testing::Values(RowsCols{1, 13}, RowsCols{7, 37}, RowsCols{41, 13},
-                                           RowsCols{64, 37}, RowsCols{7, 300}, RowsCols{33, 1025}));
+                                           RowsCols{64, 37}, RowsCols{7, 300}, RowsCols{33, 1025}),
+                         RowsColsName);
 
 // The layout follows the device type unless forced (SILK_ROW_LAYOUT or an explicit layout).
 TEST(RowLayout, FollowsTheDeviceTypeAndSilkRowLayout) {
@@ -324,7 +337,8 @@ TEST_P(ActivationTest, PreluMatchesReferenceAndFiniteDifferences) {
 
 INSTANTIATE_TEST_SUITE_P(OddShapes, ActivationTest,
                          ::testing::Values(RowsCols{1, 13}, RowsCols{7, 37}, RowsCols{41, 13},
-                                           RowsCols{64, 37}));
+                                           RowsCols{64, 37}),
+                         RowsColsName);
 
 // ---------------------------------------------------------------------------------------------
 // L1 loss
