@@ -50,24 +50,26 @@ std::vector<int> ParseLengths(const std::string& text, int max_length) {
   return lengths;
 }
 
-// A trained model as a Method: its predictions are reconstructed through analytic IK on the
-// test files' skeleton, as `silk fill` would hand them to the user.
+// A trained model as a Method: its predictions go through the call of silk fill (FillClips)
+// and are reconstructed through analytic IK on the test files' skeleton, as `silk fill` hands
+// them to the user.
 std::vector<Method> ModelMethods(const std::string& model_path, const Benchmark& benchmark,
                                  const std::string& ik_mode, const std::string& device,
                                  const EvalCondition& condition, bool foot_lock,
-                                 bool end_correction, MirrorMode mirror_average, bool* averaged) {
-  const Skeleton skeleton = ReadBvhFile(benchmark.test_files.at(0)).skeleton;
+                                 const FillMethod& fill_method, bool* averaged) {
+  const Motion first = ReadBvhFile(benchmark.test_files.at(0));
   auto model = std::make_shared<Inbetweener>(model_path, device);
-  model->set_end_correction(end_correction);
-  model->set_mirror_average(
-      MirrorMapFor(mirror_average, skeleton, model->rig(), "--mirror-average"));
-  *averaged = model->mirror_average();
+  *averaged = MirrorMapFor(fill_method.mirror_average, first.skeleton, model->rig(),
+                           "--mirror-average")
+                  .has_value();
   std::string name = model_path.substr(model_path.find_last_of('/') + 1);
-  const std::vector<IkChain> chains = FindIkChains(skeleton, ParseIkMode(ik_mode));
-  std::vector<Method> methods{
-      ModelBenchmarkMethod(model, skeleton, benchmark.stats.skeleton, chains, name, condition)};
+  const IkMode ik = ParseIkMode(ik_mode);
+  std::vector<Method> methods{ModelBenchmarkMethod(model, fill_method, first.skeleton,
+                                                   benchmark.stats.skeleton, first.frame_time,
+                                                   ik, name, condition)};
   if (foot_lock)
-    methods.push_back(ModelBenchmarkMethod(model, skeleton, benchmark.stats.skeleton, chains,
+    methods.push_back(ModelBenchmarkMethod(model, fill_method, first.skeleton,
+                                           benchmark.stats.skeleton, first.frame_time, ik,
                                            name + " + foot-lock", condition, true));
   return methods;
 }
@@ -312,9 +314,10 @@ int Run(const Args& args) {
     if (!SameJointTree(ReadBvhFile(files.front()).skeleton, model->skeleton())) {
       if (condition.key_mid || condition.root_keep)
         throw Error("--keys and --root: not with clips of another rig than the model's");
-      model->set_end_correction(end_correction == "on");
-      model->set_mirror_average(MirrorMapFor(mirror_mode, model->skeleton(), model->rig(),
-                                             "--mirror-average"));
+      FillMethod fill_method;
+      fill_method.model = model.get();
+      fill_method.end_correction = end_correction == "on";
+      fill_method.mirror_average = mirror_mode;
       OtherRigEvalOptions rig_options;
       rig_options.lengths = ParseLengths(lengths_text, rig_options.window - kContextFrames - 1);
       rig_options.foot_lock = foot_lock == "auto";
@@ -326,7 +329,7 @@ int Run(const Args& args) {
           std::fflush(stderr);
         };
       const std::string name = models[0].substr(models[0].find_last_of('/') + 1);
-      const OtherRigEval eval = EvaluateOnOtherRig(files, *model, name, rig_options);
+      const OtherRigEval eval = EvaluateOnOtherRig(files, fill_method, name, rig_options);
       std::fprintf(stderr, "%ssilk eval: %d files, %d windows through the joint map\n",
                    tty ? "\r\033[K" : "", eval.files, eval.windows);
       PrintOtherRig(eval, rig_options, folders, vm.count("json") > 0);
@@ -346,9 +349,12 @@ int Run(const Args& args) {
       ZeroVelocityMethod(benchmark_options.context, condition, benchmark.forward),
       InterpolationMethod(benchmark_options.context, condition, benchmark.forward)};
   bool averaged = false;  // the mirror average is on (the same for every model of one rig)
+  FillMethod fill_method;
+  fill_method.end_correction = end_correction == "on";
+  fill_method.mirror_average = mirror_mode;
   for (const std::string& model : models)
     for (Method& m : ModelMethods(model, benchmark, ik_mode, device, condition, foot_lock == "auto",
-                                  end_correction == "on", mirror_mode, &averaged))
+                                  fill_method, &averaged))
       methods.push_back(std::move(m));
   const double load_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

@@ -18,10 +18,8 @@
 #include "dataio/ik.h"
 #include "dataio/mirror.h"
 #include "dataio/reconstruct.h"
-#include "dataio/joint_map.h"
-#include "dataio/retarget.h"
+#include "lib/fill/fill_clip.h"
 #include "lib/fill/inbetweener.h"
-#include "lib/fill/through_map.h"
 #include "lib/util/atomic_file.h"
 #include "lib/util/error.h"
 #include "lib/util/text.h"
@@ -53,15 +51,6 @@ DefaultModel DefaultModelPath() {
   }
   return {(exe.parent_path() / SILK_MODEL_FROM_BIN).lexically_normal().string(),
           " (silk's default model: " SILK_MODEL_FROM_BIN " from " + exe.string() + ")"};
-}
-
-// The trained model as a PoseFiller, checked against the clip's skeleton and rig, with the
-// mirror average `mirror` asks for (docs/fill.md, "Mirror average").
-PoseFiller ModelFiller(Inbetweener& model, const Skeleton& skeleton, const FeatureRig& rig,
-                       MirrorMode mirror) {
-  model.CheckInput(skeleton, rig);
-  model.set_mirror_average(MirrorMapFor(mirror, skeleton, model.rig(), "--mirror-average"));
-  return model.Filler();
 }
 
 std::string Summary(const std::vector<Gap>& gaps, const std::string& method) {
@@ -134,39 +123,40 @@ int Run(const Args& args) {
     return 0;
   }
   if (!vm.count("gap")) throw Error("no gap given: pass --gap A:B (frames A+1..B-1 are generated)");
-  std::vector<Gap> gaps;
-  for (const std::string& text : vm["gap"].as<std::vector<std::string>>()) {
-    gaps.push_back(ParseGap(text));
-  }
-  std::vector<int> keys;
+  const std::string input = vm["input"].as<std::string>();
+  const std::string output = vm["output"].as<std::string>();
+  FillRequest request;
+  request.clip_name = input == "-" ? "<stdin>" : input;
+  for (const std::string& text : vm["gap"].as<std::vector<std::string>>())
+    request.gaps.push_back(ParseGap(text));
   if (vm.count("key"))
     for (const std::string& text : vm["key"].as<std::vector<std::string>>())
-      for (int key : ParseKeyList(text)) keys.push_back(key);
+      for (int key : ParseKeyList(text)) request.keys.push_back(key);
   const std::string root_option = vm.count("root") ? vm["root"].as<std::string>() : "";
   if (vm.count("root") && root_option.empty())
     throw Error("--root: expected keep or a BVH file of the same skeleton");
   const std::string foot_lock = vm["foot-lock"].as<std::string>();
   CheckChoice("foot-lock", foot_lock, {"auto", "off"});
   if (vm.count("feet") && foot_lock != "auto") throw Error("--feet needs --foot-lock auto");
+  request.foot_lock = foot_lock == "auto";
+  if (vm.count("feet")) request.feet = vm["feet"].as<std::string>();
+  request.contacts.height = vm["contact-height"].as<double>();
+  request.contacts.speed = vm["contact-speed"].as<double>();
+  if (!(request.contacts.height > 0) || !(request.contacts.speed > 0))
+    throw Error("--contact-height and --contact-speed must be positive");
+  request.ik = ParseIkMode(vm["ik"].as<std::string>());
+  if (vm.count("ik-chains")) request.ik_chains = vm["ik-chains"].as<std::string>();
+  request.joint_map = vm["joint-map"].as<std::string>();
+  FillMethod method;
   const std::string end_correction = vm["end-correction"].as<std::string>();
   CheckChoice("end-correction", end_correction, {"on", "off"});
-  const MirrorMode mirror_average =
-      ParseMirrorMode(vm["mirror-average"].as<std::string>(), "--mirror-average");
-  ContactThresholds contacts;
-  contacts.height = vm["contact-height"].as<double>();
-  contacts.speed = vm["contact-speed"].as<double>();
-  if (!(contacts.height > 0) || !(contacts.speed > 0))
-    throw Error("--contact-height and --contact-speed must be positive");
-  const bool control_wanted = !keys.empty() || !root_option.empty() || foot_lock == "auto";
+  method.end_correction = end_correction == "on";
+  method.mirror_average = ParseMirrorMode(vm["mirror-average"].as<std::string>(), "--mirror-average");
   const bool interp = vm["interp"].as<bool>();
   if (interp && vm.count("model")) throw Error("--interp and --model exclude each other");
   const DefaultModel default_model = DefaultModelPath();
   const std::string model_path =
       interp ? "" : (vm.count("model") ? vm["model"].as<std::string>() : default_model.path);
-  const IkMode ik_mode = ParseIkMode(vm["ik"].as<std::string>());
-  const std::string input = vm["input"].as<std::string>();
-  const std::string output = vm["output"].as<std::string>();
-  const std::string source_name = input == "-" ? "<stdin>" : input;
   const std::string format_option =
       vm.count("output-format") ? vm["output-format"].as<std::string>() : "";
   if (!format_option.empty()) ParseClipFormat(format_option);
@@ -174,7 +164,7 @@ int Run(const Args& args) {
   const std::string bytes = ReadWholeFile(input);
   const bool bvh_input = LooksLikeBvh(bytes);
   if (!bvh_input && !LooksLikeFeatureStream(bytes)) {
-    throw Error(source_name + ": neither a BVH file (HIERARCHY) nor a silk feature stream " +
+    throw Error(request.clip_name + ": neither a BVH file (HIERARCHY) nor a silk feature stream " +
                 "(SILKFEAT)" + (bytes.empty() ? ": the input is empty" : ""));
   }
   const ClipFormat output_format =
@@ -186,169 +176,50 @@ int Run(const Args& args) {
                   ": pass --model FILE (or --interp, or set SILK_MODEL)");
     model = std::make_unique<Inbetweener>(model_path,
                                           vm.count("device") ? vm["device"].as<std::string>() : "");
-    model->set_end_correction(end_correction == "on");
+    method.model = model.get();
   }
-  const std::string method = interp ? "interpolation" : "the model " + model_path;
-  if (model && (!keys.empty() || !root_option.empty()) && !model->known_mask())
-    throw Error(model_path +
-                " has no known-mask inputs: it cannot keep keys inside a gap or follow a given "
-                "root path (a model fine-tuned with silk train --extra-keys / --known-root can)");
-  // The control of the fill: keys, root path, foot lock (checked against the clip below).
-  auto make_control = [&](const Skeleton& skeleton, const FeatureRig& rig,
-                          const PoseMatrix* clip_poses, const std::vector<Gap>& valid_gaps) {
-    FillControl control;
-    control.keys = ValidateKeys(keys, valid_gaps);
-    if (!root_option.empty()) {
-      control.root = true;
-      if (root_option != "keep") {
-        const Motion other = ParseBvh(ReadWholeFile(root_option), root_option);
-        const Skeleton& a = skeleton;
-        const Skeleton& b = other.skeleton;
-        std::string difference;
-        if (a.joint_count() != b.joint_count()) {
-          difference = std::to_string(b.joint_count()) + " joints, the input " +
-                       std::to_string(a.joint_count());
-        } else {
-          for (int j = 0; j < a.joint_count() && difference.empty(); ++j)
-            if (a.joints[j].name != b.joints[j].name || a.joints[j].parent != b.joints[j].parent)
-              difference = "joint " + std::to_string(j) + " is '" + b.joints[j].name +
-                           "' there, '" + a.joints[j].name + "' in the input";
-        }
-        if (!difference.empty())
-          throw Error("--root " + root_option + " has another skeleton than the input (" +
-                      difference + "): the root path must come from a clip of the same skeleton");
-        const PoseMatrix other_poses = PosesOf(other, rig);
-        control.root_path = AlignedRootPath(*clip_poses, other_poses, valid_gaps);
-        control.root_facing_defined = FacingDefinedFrames(other_poses, rig);
-      } else {
-        control.root_facing_defined = FacingDefinedFrames(*clip_poses, rig);
-      }
-    }
-    if (foot_lock == "auto") {
-      control.feet = vm.count("feet") ? ParseFootJoints(skeleton, vm["feet"].as<std::string>())
-                                      : FindFootJoints(skeleton);
-      if (control.feet.empty())
-        throw Error(
-            "--foot-lock auto: no foot joints found by name (LeftFoot, Foot_L, ...): "
-            "name them with --feet A,B");
-      control.parents = JointParents(skeleton);
-      control.contacts = contacts;
-    }
-    return control;
-  };
+  const std::string method_name = interp ? "interpolation" : "the model " + model_path;
+  Motion root_clip;
+  if (root_option == "keep") {
+    request.root = RootSource::kKeep;
+  } else if (!root_option.empty()) {
+    request.root = RootSource::kClip;
+    root_clip = ParseBvh(ReadWholeFile(root_option), root_option);
+    request.root_clip = &root_clip;
+    request.root_clip_name = root_option;
+  }
 
-  // A filled BVH clip to -o: as BVH, or as a feature stream with `rig` (nullptr: detected).
-  auto write_motion = [&](const Motion& motion, const FeatureRig* rig) {
+  FillReport report;
+  if (bvh_input) {
+    Motion motion = ParseBvh(bytes, request.clip_name);
+    // A feature stream stores the names as JSON.
+    if (output_format == ClipFormat::kFeat) CheckUtf8Names(motion.skeleton, request.clip_name);
+    report = FillClip(&motion, request, method);
     if (output_format == ClipFormat::kBvh) {
       WriteFileAtomically(output, FormatBvh(motion));
-      return;
-    }
-    FeatureClip clip;
-    clip.header.skeleton = motion.skeleton;
-    clip.header.frame_time = motion.frame_time;
-    clip.header.rig = rig ? *rig : DetectFeatureRig(motion);
-    clip.poses = PosesOf(motion, clip.header.rig);
-    WriteFileAtomically(output, FormatFeatureStream(clip));
-  };
-  const std::string joint_map_option = vm["joint-map"].as<std::string>();
-  std::string mapping;  // the stderr line of a fill through the joint map
-  if (bvh_input) {
-    Motion motion = ParseBvh(bytes, source_name);
-    // A model compares names through JSON; a feature stream stores them as JSON.
-    if (!interp || output_format == ClipFormat::kFeat) CheckUtf8Names(motion.skeleton, source_name);
-    gaps = ValidateGaps(gaps, motion.frame_count);
-    if (model && !SameJointTree(motion.skeleton, model->skeleton())) {
-      // Another rig: retargeted onto the model's skeleton, filled there, and mapped back.
-      if (!root_option.empty() && root_option != "keep")
-        throw Error("--root " + root_option +
-                    ": a clip of another rig than the model's takes --root keep only");
-      if (vm.count("ik-chains") || vm.count("feet"))
-        throw Error(std::string(vm.count("ik-chains") ? "--ik-chains" : "--feet") +
-                    " names joints of the model's own rig: not with a clip of another rig");
-      if (!(motion.fps() >= kMinFramesPerSecond))
-        throw Error(source_name + ": " + std::to_string(motion.fps()) + " fps is below the " +
-                    std::to_string(static_cast<int>(kMinFramesPerSecond)) +
-                    " fps silk fills at");
-      JointMap input_map;
-      try {
-        input_map = joint_map_option == "auto" ? FindJointMap(motion)
-                                               : ReadJointMapFile(joint_map_option, motion);
-      } catch (const Error& e) {
-        // A map file's errors name the file and line already; the clip's name the rig.
-        if (joint_map_option != "auto") throw;
-        throw Error(source_name + ": " + e.what());
-      }
-      const RigProfile model_profile = ModelRigProfile(*model);
-      // The rig is profiled from the frames the fill keeps, so that what lies inside the gaps
-      // does not change it.
-      std::vector<std::pair<int, int>> gap_frames;
-      for (const Gap& gap : gaps) gap_frames.emplace_back(gap.a, gap.b);
-      const std::vector<char> given = GivenFrames(motion.frame_count, gap_frames, keys);
-      const RigBridge bridge(ProfileOfMotion(motion, input_map, &given), model_profile,
-                             ModelFramesPerSecond(*model));
-      const Skeleton& model_skeleton = model->skeleton();
-      ThroughMapControl control;
-      control.keys = ValidateKeys(keys, gaps);
-      control.root_keep = root_option == "keep";
-      control.foot_lock = foot_lock == "auto";
-      control.contacts = contacts;
-      FillMotionThroughMap(&motion, bridge, model->rig(), gaps,
-                           ModelFiller(*model, model_skeleton, model->rig(), mirror_average),
-                           FindIkChains(model_skeleton, ik_mode), control);
-      mapping = DescribeMapping(input_map, motion.skeleton, model_profile.map, model_skeleton);
-      write_motion(motion, nullptr);
     } else {
-      const std::vector<IkChain> chains =
-          vm.count("ik-chains") ? ParseIkChains(motion.skeleton, vm["ik-chains"].as<std::string>())
-                                : FindIkChains(motion.skeleton, ik_mode);
-      const bool need_rig = !interp || output_format == ClipFormat::kFeat || control_wanted;
-      // Poses for a model are computed with the rig it was trained with.
-      const FeatureRig rig = model      ? model->rig()
-                             : need_rig ? DetectFeatureRig(motion)
-                                        : FeatureRig{};
-      if (foot_lock == "auto" && chains.empty())
-        throw Error(
-            "--foot-lock auto pins the feet through the leg IK: it needs --ik legs or "
-            "limbs (or --ik-chains) for BVH input");
-      if (control_wanted) {
-        const PoseMatrix clip_poses = root_option.empty() ? PoseMatrix() : PosesOf(motion, rig);
-        const FillControl control = make_control(motion.skeleton, rig, &clip_poses, gaps);
-        const PoseFiller filler = interp ? InterpolationFiller()
-                                         : ModelFiller(*model, motion.skeleton, rig, mirror_average);
-        FillMotion(&motion, rig, gaps, filler, chains, control);
-      } else if (interp) {
-        InterpolateMotionGaps(&motion, gaps);
-      } else {
-        FillMotion(&motion, rig, gaps, ModelFiller(*model, motion.skeleton, rig, mirror_average),
-                   chains);
-      }
-      write_motion(motion, &rig);
+      FeatureClip clip;
+      clip.header.skeleton = motion.skeleton;
+      clip.header.frame_time = motion.frame_time;
+      // Poses for a model's skeleton with the rig it was trained with.
+      clip.header.rig = model && report.mapping.empty() ? model->rig() : DetectFeatureRig(motion);
+      clip.poses = PosesOf(motion, clip.header.rig);
+      WriteFileAtomically(output, FormatFeatureStream(clip));
     }
   } else {
-    FeatureClip clip = ParseFeatureStream(bytes, source_name);
-    gaps = ValidateGaps(gaps, static_cast<int>(clip.poses.rows()));
-    const Skeleton& skeleton = clip.header.skeleton;
-    if (model && !SameJointTree(skeleton, model->skeleton()))
-      throw Error(source_name +
-                  ": a feature stream of another skeleton than the model's: fill its BVH (silk "
-                  "fill maps a BVH clip of another rig onto the model's) or silk retarget it first");
-    const std::vector<IkChain> chains =
-        vm.count("ik-chains") ? ParseIkChains(skeleton, vm["ik-chains"].as<std::string>())
-                              : FindIkChains(skeleton, ik_mode);
-    const PoseFiller filler = interp
-                                  ? InterpolationFiller()
-                                  : ModelFiller(*model, skeleton, clip.header.rig, mirror_average);
-    const FillControl control = make_control(skeleton, clip.header.rig, &clip.poses, gaps);
-    FillPoses(&clip.poses, 1.0 / clip.header.frame_time, gaps, filler, control);
+    FeatureClip clip = ParseFeatureStream(bytes, request.clip_name);
+    report = FillClip(&clip, request, method);
     if (output_format == ClipFormat::kFeat) {
       WriteFileAtomically(output, FormatFeatureStream(clip));
     } else {
       ReconstructOptions reconstruct;
-      reconstruct.ik_chains = chains;
-      WriteFileAtomically(output, FormatBvh(MotionOfPoses(clip.poses, skeleton,
+      reconstruct.ik_chains = IkChainsOf(clip.header.skeleton, request);
+      WriteFileAtomically(output, FormatBvh(MotionOfPoses(clip.poses, clip.header.skeleton,
                                                           clip.header.frame_time, reconstruct)));
     }
   }
+  const std::vector<Gap>& gaps = report.gaps;
+  const std::vector<int>& keys = request.keys;
   std::string extras;
   if (!keys.empty()) {
     extras += std::string(keys.size() == 1 ? "key" : "keys");
@@ -358,8 +229,8 @@ int Run(const Args& args) {
     extras += std::string(extras.empty() ? "" : "; ") + "root path from " +
               (root_option == "keep" ? std::string("the input") : root_option);
   if (foot_lock == "auto") extras += std::string(extras.empty() ? "" : "; ") + "feet locked";
-  if (!mapping.empty()) std::cerr << "silk fill: " << mapping << "\n";
-  std::cerr << "silk fill: " << Summary(gaps, method) << (extras.empty() ? "" : " (" + extras + ")")
+  if (!report.mapping.empty()) std::cerr << "silk fill: " << report.mapping << "\n";
+  std::cerr << "silk fill: " << Summary(gaps, method_name) << (extras.empty() ? "" : " (" + extras + ")")
             << "\n";
   return 0;
 }

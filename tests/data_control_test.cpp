@@ -20,6 +20,7 @@
 #include "lib/util/error.h"
 #include "lib/util/sha256.h"
 #include "lib/windows/contacts.h"
+#include "lib/fill/fill_clip.h"
 #include "lib/windows/gaps.h"
 
 namespace silk {
@@ -274,7 +275,7 @@ TEST(ControlFineTune, ContinuesTheOptimiserOfTheRunItStartsFrom) {
   EXPECT_EQ(continued.state.at("adam_step"), 3);
   const std::vector<float>& m0 = base.tensors.at("adam.m").data;
   const std::vector<float>& m1 = continued.tensors.at("adam.m").data;
-  const int d_model = 64, old_in = 18 * 22 + 8, new_in = old_in + kControlColumns;
+  const int d_model = 64, old_in = InputFeatureCount(22, {}), new_in = old_in + kControlColumns;
   ASSERT_EQ(m1.size(), m0.size() + static_cast<size_t>(d_model) * kControlColumns);
   // inp.weight is the first parameter: row by row, the old columns then three zeros.
   for (int r = 0; r < d_model; ++r)

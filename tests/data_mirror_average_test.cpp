@@ -15,6 +15,7 @@
 #include "dataio/features.h"
 #include "dataio/mirror.h"
 #include "lib/fill/inbetweener.h"
+#include "lib/fill/fill_clip.h"
 #include "lib/windows/gaps.h"
 
 namespace silk {

@@ -24,6 +24,7 @@
 #include "dataio/retarget.h"
 #include "lib/fill/inbetweener.h"
 #include "lib/fill/through_map.h"
+#include "lib/fill/fill_clip.h"
 #include "lib/windows/gaps.h"
 
 namespace silk {

@@ -13,6 +13,7 @@
 #include "lib/train/corpus.h"
 #include "lib/util/error.h"
 #include "lib/windows/contacts.h"
+#include "lib/fill/fill_clip.h"
 #include "lib/windows/gaps.h"
 #include "lib/windows/layout.h"
 

@@ -13,6 +13,7 @@
 #include "dataio/ik.h"
 #include "dataio/rotation.h"
 #include "lib/util/error.h"
+#include "lib/fill/fill_clip.h"
 #include "lib/windows/gaps.h"
 
 namespace silk {

@@ -20,6 +20,7 @@
 #include "dataio/features.h"
 #include "dataio/reconstruct.h"
 #include "lib/util/error.h"
+#include "lib/fill/fill_clip.h"
 #include "lib/windows/gaps.h"
 
 namespace silk {

@@ -7,7 +7,9 @@
 #include "dataio/fk.h"
 #include "dataio/ik.h"
 #include "dataio/retarget.h"
+#include "lib/fill/fill_clip.h"
 #include "lib/fill/inbetweener.h"
+#include "lib/fill/through_map.h"
 #include "lib/util/error.h"
 #include "lib/windows/gaps.h"
 
@@ -38,9 +40,11 @@ double GapError(const Motion& truth, const Motion& filled, const Gap& gap) {
 
 }  // namespace
 
-OtherRigEval EvaluateOnOtherRig(const std::vector<std::string>& files, Inbetweener& model,
+OtherRigEval EvaluateOnOtherRig(const std::vector<std::string>& files, const FillMethod& method,
                                 const std::string& model_name,
                                 const OtherRigEvalOptions& options) {
+  if (!method.model) throw Error("silk eval: scoring another rig needs a model");
+  Inbetweener& model = *method.model;
   if (files.empty()) throw Error("silk eval: no BVH file to score");
   OtherRigEval result;
   result.methods = {{"zero-velocity", {}}, {"interpolation", {}}, {model_name, {}}};
@@ -52,8 +56,6 @@ OtherRigEval EvaluateOnOtherRig(const std::vector<std::string>& files, Inbetween
   const RigProfile model_profile = ModelRigProfile(model);
   const double model_fps = ModelFramesPerSecond(model);
   const Skeleton& model_skeleton = model.skeleton();
-  const PoseFiller filler = model.Filler();
-  const std::vector<IkChain> chains = FindIkChains(model_skeleton, IkMode::kLegs);
   for (const std::string& path : files) {
     const Motion motion = ReadBvhFile(path);
     if (!(motion.fps() >= kMinFramesPerSecond))
@@ -83,17 +85,21 @@ OtherRigEval EvaluateOnOtherRig(const std::vector<std::string>& files, Inbetween
         // As silk fill profiles the clip: from its frames outside this gap.
         const std::vector<char> given =
             GivenFrames(motion.frame_count, {{start + a, start + b}}, {});
-        const RigBridge bridge(ProfileOfMotion(motion, map, &given), model_profile, model_fps);
+        const RigProfile profile = ProfileOfMotion(motion, map, &given);
+        // The request silk fill makes for this gap (the take's profile: see above).
+        FillRequest request;
+        request.clip_name = path;
+        request.gaps = {gap};
+        request.input_profile = &profile;
         Motion filled = truth;
-        FillMotionThroughMap(&filled, bridge, model.rig(), {gap}, filler, chains);
+        FillClip(&filled, request, method);
         sum[0][l] += GapError(truth, zero, gap);
         sum[1][l] += GapError(truth, interp, gap);
         sum[2][l] += GapError(truth, filled, gap);
         if (options.foot_lock) {
           Motion locked = truth;
-          ThroughMapControl control;
-          control.foot_lock = true;
-          FillMotionThroughMap(&locked, bridge, model.rig(), {gap}, filler, chains, control);
+          request.foot_lock = true;
+          FillClip(&locked, request, method);
           sum[3][l] += GapError(truth, locked, gap);
         }
         count[l] += static_cast<double>(b - a - 1) * motion.skeleton.joint_count();

@@ -14,11 +14,10 @@
 #include <vector>
 
 #include "dataio/joint_map.h"
+#include "lib/fill/fill_clip.h"
 #include "lib/fill/through_map.h"
 
 namespace silk {
-
-class Inbetweener;
 
 struct OtherRigEvalOptions {
   std::vector<int> lengths{5, 15, 30, 45};  // transitions, in model frames
@@ -41,8 +40,9 @@ struct OtherRigEval {
   std::vector<OtherRigScores> methods;  // zero velocity, interpolation, the model (+ foot lock)
 };
 
-// `model` fills with its own end correction and mirror average settings.
-OtherRigEval EvaluateOnOtherRig(const std::vector<std::string>& files, Inbetweener& model,
+// Each window's gap is filled by FillClip with `method` (its model, end correction and mirror
+// average), the request silk fill makes, the rig profiled from the take outside the gap.
+OtherRigEval EvaluateOnOtherRig(const std::vector<std::string>& files, const FillMethod& method,
                                 const std::string& model_name,
                                 const OtherRigEvalOptions& options);
 

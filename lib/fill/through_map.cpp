@@ -7,6 +7,7 @@
 #include "dataio/features.h"
 #include "dataio/fk.h"
 #include "dataio/reconstruct.h"
+#include "lib/fill/fill_clip.h"
 #include "lib/fill/inbetweener.h"
 #include "lib/model/model_io.h"
 #include "lib/util/error.h"

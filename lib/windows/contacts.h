@@ -2,7 +2,7 @@
 
 // Foot contacts (docs/fill.md "Foot lock"): which foot joints are planted on the
 // ground in a run of poses, by a height and a speed threshold. Used by `silk fill --foot-lock`
-// (LockFeet, lib/windows/gaps.h) and by the foot-skate metric of `silk eval` (lib/eval).
+// (LockFeet, lib/fill/fill_clip.h) and by the foot-skate metric of `silk eval` (lib/eval).
 
 #include <string>
 #include <vector>

@@ -1,9 +1,8 @@
 #pragma once
 
-// Filling gaps in a clip (`silk fill`, design sections 1, 2, 4; docs/fill.md): gap parsing and
-// validation, the pose windows a model receives, the SLERP/LERP interpolation baseline, and the
-// splicing of generated frames into a BVH motion or a feature clip. Frames outside the gaps are
-// never touched.
+// Gaps in a clip (design sections 1, 2, 4; docs/fill.md): gap parsing and validation, the pose
+// windows a model receives, the SLERP/LERP interpolation baseline and what a fill keeps of the
+// given frames. Filling a clip with them is lib/fill/fill_clip.h's.
 
 #include <functional>
 #include <string>
@@ -78,14 +77,15 @@ struct FillControl {
   bool root = false;      // --root: the trajectory (x, z, facing) inside the gaps is given
   // With `root`: the trajectory (4 columns, PosesOf layout, the clip's world frame) of every
   // frame of the clip (rows = the clip's frames) when it comes from elsewhere (--root FILE,
-  // AlignedRootPath); empty = the clip's own trajectory (--root keep).
+  // AlignedRootPath, lib/fill/fill_clip.h); empty = the clip's own trajectory (--root keep).
   PoseMatrix root_path;
   // With `root`: per frame of the clip, whether the path's facing is well defined there
   // (FacingDefinedFrames of the poses the path comes from); empty = everywhere. Where it is not,
   // ApplyKnownRows pins the path's ground position only.
   std::vector<char> root_facing_defined;
-  // --foot-lock auto: the foot joints to pin while planted (empty = off); see LockFeet. With
-  // `parents` (JointParents of the skeleton) the joints below a foot move with it.
+  // --foot-lock auto: the foot joints to pin while planted (empty = off); see LockFeet
+  // (lib/fill/fill_clip.h). With `parents` (JointParents of the skeleton) the joints below a
+  // foot move with it.
   std::vector<int> feet;
   std::vector<int> parents;
   ContactThresholds contacts;
@@ -96,13 +96,6 @@ struct FillControl {
 std::vector<int> ValidateKeys(std::vector<int> keys, const std::vector<Gap>& gaps);
 // "K[,K2...]" -> frames; throws silk::Error for anything but non-negative decimal integers.
 std::vector<int> ParseKeyList(const std::string& text);
-
-// --root FILE: `other`'s trajectory (PosesOf rows of a clip of the same skeleton and rig),
-// moved and turned rigidly per gap so that its frame a coincides with the clip's frame a
-// (position and facing); rows = the clip's frames, 4 columns, filled inside the gaps (elsewhere
-// the clip's own). Throws silk::Error if `other` has no frame b for some gap.
-PoseMatrix AlignedRootPath(const PoseMatrix& clip_poses, const PoseMatrix& other_poses,
-                           const std::vector<Gap>& gaps);
 
 // The model seam. A filler receives ALL gaps of a clip at once (so that it can batch them) and
 // must set generated->at(i) to the gap's missing() rows of poses (PoseSize(J) columns each),
@@ -154,32 +147,5 @@ std::vector<char> FacingDefinedFrames(const PoseMatrix& poses, const FeatureRig&
 // LERP of every position channel; Euler angles in each joint's channel order, continuous from
 // frame a on. Other frames are not touched.
 void InterpolateMotionGaps(Motion* motion, const std::vector<Gap>& gaps);
-
-// Fills the gaps of a feature clip's poses in place with `filler` (one call for all gaps).
-// Foot lock on one window's generated rows (world frame, after ApplyKnownRows): contacts of
-// each foot joint are detected (DetectContacts) over the window's frames, the context, keys and
-// keyframe from the input, the generated frames from `generated`. Every run of contact frames
-// that holds generated frames is pinned: each of its generated frames gets the foot position of
-// the nearest known frame of the run (a, a key, b) when the run holds one, else the run's mean
-// position; the `blend` generated frames on either side of a run move by the run's end offset
-// scaled down linearly (1 - d / (blend + 1) at d frames away), so the foot eases in and out.
-// Joints below a foot (with `parents`) move with it; known frames never change. For BVH output
-// the leg IK of the reconstruction then bends the legs to reach the pinned feet.
-void LockFeet(const GapWindow& window, const std::vector<int>& feet,
-              const std::vector<int>& parents, const ContactThresholds& thresholds,
-              PoseMatrix* generated, int blend = 4);
-
-// With `control`: keys stay bit for bit, the root path is the given one, and the feet are
-// locked (LockFeet) when control.feet is not empty.
-void FillPoses(PoseMatrix* poses, double fps, const std::vector<Gap>& gaps,
-               const PoseFiller& filler, const FillControl& control = {});
-
-// Fills the gaps of a BVH motion in place with `filler` (one call for all gaps): the generated
-// poses go back to channels through analytic IK on `ik_chains` (MotionOfPoses), Euler angles
-// continuous from frame a, and replace frames a+1..b-1 only.
-// With `control` as FillPoses; key frames keep their channel values exactly.
-void FillMotion(Motion* motion, const FeatureRig& rig, const std::vector<Gap>& gaps,
-                const PoseFiller& filler, const std::vector<IkChain>& ik_chains,
-                const FillControl& control = {});
 
 }  // namespace silk
