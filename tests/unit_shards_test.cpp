@@ -17,8 +17,8 @@ namespace {
 
 using Vectors = std::vector<std::vector<float>>;
 
-// What a rank's device does for one node (TrainingRun::SumShards): the left half's sum, the
-// right half's sum, then right + left.
+// What a rank's device does for one node (ShardGradientSum, lib/train/gradient_sum.h): the left
+// half's sum, the right half's sum, then right + left.
 std::vector<float> DeviceSum(const Vectors& shards, ShardRange node) {
   if (node.hi - node.lo == 1) return shards[node.lo];
   const int mid = ShardTreeSplit(node.lo, node.hi);

@@ -6,13 +6,10 @@
 #include <cmath>
 #include <csignal>
 #include <cstdio>
-#include <cstdlib>
 #include <filesystem>
-#include <fstream>
 #include <iostream>
 #include <memory>
 #include <optional>
-#include <sstream>
 #include <string_view>
 
 #include "dataio/mirror.h"
@@ -22,65 +19,17 @@
 #include "lib/compute/optimizer.h"
 #include "lib/model/model_io.h"
 #include "lib/train/distributed.h"
+#include "lib/train/gradient_sum.h"
+#include "lib/train/reconcile.h"
+#include "lib/train/resume_state.h"
 #include "lib/train/shards.h"
+#include "lib/train/training_log.h"
 #include "lib/util/atomic_file.h"
 #include "lib/util/error.h"
-#include "lib/util/sha256.h"
-#include "lib/util/text.h"
 
 namespace silk {
 
 namespace {
-
-// A resume state the trainer can read, else one error naming the file and the key: each key
-// that WriteCheckpoint writes has its type (the optional ones come from older checkpoints, which
-// lack them), and gap_draw names a draw. Read once, before any of it is used.
-void CheckResumeState(const nlohmann::json& state, const std::string& resume_path) {
-  using Json = nlohmann::json;
-  const auto damaged = [&](const std::string& what) {
-    return Error(resume_path + ": " + what + " (a damaged resume file)");
-  };
-  if (!state.is_object()) throw damaged("the state is not a JSON object");
-  struct Key {
-    const char* name;
-    bool required;
-    bool (*ok)(const Json&);
-    const char* type;
-  };
-  const Key keys[] = {
-      {"config", true, [](const Json& v) { return v.is_object(); }, "an object"},
-      {"feature_layout", true, [](const Json& v) { return !v.is_null(); }, "a layout"},
-      {"rng", true, [](const Json& v) { return v.is_string(); }, "a string"},
-      {"sampler_epoch", true, [](const Json& v) { return v.is_number_unsigned(); },
-       "a non-negative integer"},
-      {"sampler_index", true, [](const Json& v) { return v.is_number_unsigned(); },
-       "a non-negative integer"},
-      {"max_missing", false, [](const Json& v) { return v.is_number_integer(); }, "an integer"},
-      {"mirror", false, [](const Json& v) { return v.is_boolean(); }, "true or false"},
-      {"gap_draw", false,
-       [](const Json& v) {
-         return v == GapDrawName(GapDraw::kUniform) || v == GapDrawName(GapDraw::kInverse);
-       },
-       "\"uniform\" or \"inverse\""},
-      {"dropout", false,
-       [](const Json& v) { return v.is_number() && IsDropoutProbability(v.get<double>()); },
-       "a probability in [0, 1)"},
-      {"seed", false, [](const Json& v) { return v.is_number_unsigned(); },
-       "a non-negative integer"},
-      {"adam_step", false, [](const Json& v) { return v.is_number_integer(); }, "an integer"},
-      {"validation_loss", false, [](const Json& v) { return v.is_number(); }, "a number"},
-      {"validation_position_error", false, [](const Json& v) { return v.is_number(); }, "a number"},
-      {"elapsed_seconds", false, [](const Json& v) { return v.is_number(); }, "a number"}};
-  for (const Key& key : keys) {
-    if (!state.contains(key.name)) {
-      if (key.required) throw damaged(std::string(key.name) + " is missing");
-      continue;
-    }
-    const Json& value = state.at(key.name);
-    if (!key.ok(value))
-      throw damaged(std::string(key.name) + " " + value.dump() + " is not " + key.type);
-  }
-}
 
 std::atomic<bool> g_stop_requested{false};
 extern "C" void RequestStop(int) { g_stop_requested = true; }
@@ -182,6 +131,9 @@ void BroadcastNormalisation(const ProcessGroup& group, Normalisation* norm) {
 //            plan, the validation batches.
 //   Loop:    every step trains on the step's shards (TrainStep), then validates, logs and
 //            checkpoints at their intervals; a stop request ends it with a checkpoint.
+// Beside it: the resume file's state (resume_state.h), how the options meet a checkpoint or an
+// --init-from model (reconcile.h), the sum of the shards' gradients over the ranks
+// (gradient_sum.h) and the log (training_log.h).
 class TrainingRun {
  public:
   TrainingRun(const TrainOptions& o, const ProcessGroup& group)
@@ -195,23 +147,18 @@ class TrainingRun {
   // ---- Set-up ----
   void CheckOptions() const;
   void LoadData();
-  std::optional<MirrorMap> MirrorMapOfThisRun() const;
   void AddMirroredTakes(const MirrorMap& map);
   void CreateModel();
   void Resume();
   void StartFresh();
   void StartFromModelFile();
   // ---- Before the first step ----
-  void OpenLog();
   void PlanMemory();
   void MakeValidationBatches();
   // ---- The step ----
   bool TrainStep();
-  void SumShards(const std::vector<WindowRef>& windows, int missing, ShardRange node, int depth);
   void RunShard(const std::vector<WindowRef>& windows, int missing, int shard);
   Tensor RunModel(int frames, bool backward, int loss_windows, const DropoutDraw& dropout = {});
-  bool SumOverRanks(const std::vector<WindowRef>& windows, int missing);
-  void FixedOrderSum(size_t width);
   // ---- Validation, log, checkpoints ----
   void Validate();
   void LogRow();
@@ -221,6 +168,9 @@ class TrainingRun {
   void SayDone();
   void Say(const std::string& line) const {
     if (!o_.quiet && lead_) std::cerr << "silk train: " << line << "\n";
+  }
+  SayLine Sayer() const {
+    return [this](const std::string& line) { Say(line); };
   }
 
   const TrainOptions& o_;
@@ -245,6 +195,7 @@ class TrainingRun {
   GapDraw gap_draw_ = GapDraw::kUniform;        // --gap-draw, or the resumed checkpoint's
   double dropout_ = 0;                          // --dropout, or the resumed checkpoint's
   std::optional<silk::Checkpoint> checkpoint_;  // --resume: read in SetUp, used up by Resume
+  std::optional<ResumeState> resumed_;          // --resume: the checkpoint's state
   bool control_ = false;                        // --extra-keys or --known-root above 0
   std::optional<ModelFile> init_;               // --init-from
   std::vector<WindowControl> controls_;         // this step's known frames / root path, all windows
@@ -269,19 +220,12 @@ class TrainingRun {
   // this run.
   double validation_loss_ = -1, validation_position_ = -1, elapsed_before_ = 0;
 
-  // Buffers: one shard's inputs and targets, the loss, the partial sums of the shard tree.
+  // Buffers: one shard's inputs and targets, the loss; the sum of the shards' gradients.
   std::optional<Arena> arena_;
-  Tensor inputs_, targets_, loss_, loss_sum_, loss_slots_;
-  std::vector<Tensor> gradient_slots_;
+  Tensor inputs_, targets_, loss_, loss_sum_;
+  std::optional<ShardGradientSum> gradient_sum_;
   std::vector<Batch> validation_batches_;
-  std::ofstream log_;
-
-  // Several ranks: this rank's tree nodes, the floats each rank sends, the exchange buffers.
-  std::vector<ShardRange> my_nodes_;
-  std::vector<size_t> node_counts_, send_counts_;
-  std::vector<float> send_, gathered_, summed_;
-  bool pairwise_ = false;  // 2 ranks, one node each: MPI_Allreduce is exact
-  double allreduce_seconds_ = 0, wait_seconds_ = 0, copy_seconds_ = 0;
+  TrainingLog log_;
 
   // The loop.
   Clock::time_point start_ = Clock::now(), interval_start_;
@@ -315,7 +259,7 @@ void TrainingRun::SetUp() {
     throw Error("--resume: no checkpoint " + resume_path_ + " to resume from");
   if (o_.resume) {
     checkpoint_ = LoadCheckpoint(o_.out);
-    CheckResumeState(checkpoint_->resume.state, resume_path_);
+    resumed_ = ParseResumeState(checkpoint_->resume.state, resume_path_);
   }
   LoadData();
   CreateModel();
@@ -382,7 +326,8 @@ void TrainingRun::LoadData() {
   corpus_ =
       LoadTrainingCorpus(files_, CachePathOf(o_.out), o_.data_options, &load_stats_, onto.get());
   split_ = SplitTakes(corpus_, o_.validation_takes);
-  if (const std::optional<MirrorMap> map = MirrorMapOfThisRun()) {
+  if (const std::optional<MirrorMap> map = MirrorMapOfRun(
+          o_.mirror, resumed_ ? &*resumed_ : nullptr, corpus_.skeleton, corpus_.rig, Sayer())) {
     mirror_ = true;
     AddMirroredTakes(*map);
   }
@@ -399,30 +344,9 @@ void TrainingRun::LoadData() {
 
   joints_ = corpus_.skeleton.joint_count();
   config_ = o_.sizes;
-  if (init_) {
-    // The sizes are the file's; its feature switches must be this run's (except the mask,
-    // which a fine-tune may add).
-    const ModelConfig file_config = ConfigOf(init_->meta);
-    config_.preset = file_config.preset;
-    config_.d_model = file_config.d_model;
-    config_.layers = file_config.layers;
-    config_.heads = file_config.heads;
-    config_.d_ff = file_config.d_ff;
-    if (DataOptionsOf(init_->meta).known_mask) data_options_.known_mask = true;
-    auto strip = [](nlohmann::json layout) {
-      for (const char* key : {"known_mask", "known_mask_columns", "d_in"}) layout.erase(key);
-      return layout;
-    };
-    const nlohmann::json mine =
-        strip(FeatureLayoutJson(corpus_.skeleton, corpus_.rig, data_options_));
-    const nlohmann::json theirs = strip(init_->meta.feature_layout);
-    for (auto it = mine.begin(); it != mine.end(); ++it)
-      if (!theirs.contains(it.key()) || theirs.at(it.key()) != it.value())
-        throw Error("--init-from " + o_.init_from + ": the model's feature layout has " + it.key() +
-                    " = " + (theirs.contains(it.key()) ? theirs.at(it.key()).dump() : "(none)") +
-                    ", this run " + it.value().dump() + " (pass the switches it was trained with)");
-    CheckCompatible(init_->meta, SkeletonJson(corpus_.skeleton), init_->meta.feature_layout);
-  }
+  if (init_)
+    AdoptInitFromSizes(*init_, o_.init_from, corpus_.skeleton, corpus_.rig, &config_,
+                       &data_options_);
   config_.d_in = InputFeatureCount(joints_, data_options_);
   config_.d_out = OutputFeatureCount(joints_, data_options_);
   config_.keypos = data_options_.keyframe_position;
@@ -446,59 +370,21 @@ void TrainingRun::LoadData() {
                        {"validation_windows", validation_windows_.size()}};
   if (mirror_) training_options_["mirror"] = true;
   if (o_.lr_cooldown > 0) training_options_["lr_cooldown"] = o_.lr_cooldown;
-  // --gap-draw as given; without it a new run draws inverse (measured to help, docs/training.md
-  // "Measured decisions") and a resumed one as its checkpoint did (a checkpoint without the key
-  // drew uniformly).
-  if (o_.resume) {
-    const GapDraw resumed =
-        ParseGapDraw(checkpoint_->resume.state.value("gap_draw", std::string("uniform")));
-    gap_draw_ = o_.gap_draw.value_or(resumed);
-    if (gap_draw_ != resumed)
-      Say(std::string("the checkpoint drew its gap lengths ") + GapDrawName(resumed) +
-          "; going on with --gap-draw " + GapDrawName(gap_draw_));
-  } else {
-    gap_draw_ = o_.gap_draw.value_or(GapDraw::kInverse);
-  }
+  const ResumeState* resumed = resumed_ ? &*resumed_ : nullptr;
+  gap_draw_ = GapDrawOfRun(o_.gap_draw, resumed, Sayer());
   training_options_["gap_draw"] = GapDrawName(gap_draw_);
-  // --dropout as given, else 0 for a new run and the checkpoint's for a resumed one (one from
-  // before the option had none).
-  const double resumed_dropout = o_.resume ? checkpoint_->resume.state.value("dropout", 0.0) : 0.0;
-  dropout_ = o_.dropout.value_or(resumed_dropout);
-  if (o_.resume && dropout_ != resumed_dropout)
-    Say("the checkpoint trained with dropout " + ShortNumber(resumed_dropout) +
-        "; going on with --dropout " + ShortNumber(dropout_));
+  dropout_ = DropoutOfRun(o_.dropout, resumed, Sayer());
   if (dropout_ > 0) training_options_["dropout"] = dropout_;
   if (control_) {
     training_options_["extra_keys"] = o_.extra_keys;
     training_options_["known_root"] = o_.known_root;
   }
-  if (init_) {
-    // By file name and checksum: the path is the training machine's and means nothing elsewhere.
-    training_options_["init_from"] = std::filesystem::path(o_.init_from).filename().string();
-    training_options_["init_from_sha256"] = Sha256HexOfFile(o_.init_from);
-    training_options_["init_from_step"] = init_->meta.training_step;
-  }
+  if (init_) RecordInitFrom(*init_, o_.init_from, &training_options_);
   nlohmann::json validation_names = nlohmann::json::array();
   for (int t : split_.validation) validation_names.push_back(corpus_.takes[t].name);
   training_options_["validation_takes"] = validation_names;
   skeleton_json_ = SkeletonJson(corpus_.skeleton);
   layout_json_ = FeatureLayoutJson(corpus_.skeleton, corpus_.rig, data_options_);
-}
-
-// The rig's left/right pairing when this run trains on mirrored takes: --mirror on / off as
-// given; auto: a resumed run as its checkpoint was, a new one when the rig is left/right
-// symmetric (else one line saying why not).
-std::optional<MirrorMap> TrainingRun::MirrorMapOfThisRun() const {
-  const bool automatic = o_.mirror == MirrorMode::kAuto;
-  if (o_.mirror == MirrorMode::kOff ||
-      (automatic && o_.resume && !checkpoint_->resume.state.value("mirror", false)))
-    return std::nullopt;
-  // A resumed run that mirrored mirrors again: an asymmetric rig is then an error, as with on.
-  std::string why_not;
-  std::optional<MirrorMap> map = MirrorMapFor(o_.resume ? MirrorMode::kOn : o_.mirror,
-                                              corpus_.skeleton, corpus_.rig, "--mirror", &why_not);
-  if (!map) Say("training without mirrored takes (--mirror auto): " + why_not);
-  return map;
 }
 
 // A mirrored copy of every training take, after them in the corpus and in split_.train (so the
@@ -532,49 +418,24 @@ void TrainingRun::CreateModel() {
 void TrainingRun::Resume() {
   const silk::Checkpoint& checkpoint = *checkpoint_;
   const ResumeFile& resume = checkpoint.resume;
-  const nlohmann::json& s = resume.state;
-  if (s.at("config") != ModelConfigJson(config_))
-    throw Error(resume_path_ + " is for a model of other sizes: " + s.at("config").dump() +
-                " (this run: " + ModelConfigJson(config_).dump() + ")");
-  if (s.at("feature_layout") != layout_json_)
-    throw Error(resume_path_ + " was trained with another feature layout or skeleton");
+  const ResumeState& s = *resumed_;
+  CheckCheckpointFitsRun(s, ModelConfigJson(config_), layout_json_, resume_path_);
   std::map<std::string, HostTensor> weights;
   for (auto& [name, t] : checkpoint.model.tensors)
     if (name.rfind("norm.", 0) != 0) weights[name] = t;
   model_->ImportWeights(weights);
   // A fine-tune (--init-from) counts AdamW's steps from 0 while `step` goes on from the file.
   optimiser_->LoadState(resume.tensors.at("adam.m").data, resume.tensors.at("adam.v").data,
-                        s.value("adam_step", resume.step));
-  // A checkpoint from before --max-missing existed was trained with the design's 30.
-  const int resumed_max_missing = s.value("max_missing", kMaxMissing);
-  const bool resumed_mirror = s.value("mirror", false);
-  if (resumed_mirror != mirror_) {
-    // Twice or half the windows: the saved position means nothing either.
-    sampler_->Seek({s.at("sampler_epoch").get<uint64_t>() + 1, 0});
-    Say(std::string("the checkpoint was trained ") + (resumed_mirror ? "with" : "without") +
-        " --mirror; going on " + (mirror_ ? "with" : "without") + " it (a new epoch)");
-  } else if (resumed_max_missing == o_.data_options.max_missing) {
-    sampler_->Seek({s.at("sampler_epoch").get<uint64_t>(), s.at("sampler_index").get<uint64_t>()});
-  } else {
-    // Other windows, so the saved position means nothing: start the next epoch of these.
-    sampler_->Seek({s.at("sampler_epoch").get<uint64_t>() + 1, 0});
-    Say("the checkpoint was trained with --max-missing " + std::to_string(resumed_max_missing) +
-        "; going on with " + std::to_string(o_.data_options.max_missing) + " (" +
-        std::to_string(window_length_) + "-frame windows, a new epoch)");
-  }
-  std::istringstream rng_text(s.at("rng").get<std::string>());
-  if (!(rng_text >> rng_))
-    throw Error(resume_path_ + ": rng is not a generator state (a damaged resume file)");
+                        s.adam_step.value_or(resume.step));
+  sampler_->Seek(
+      ResumedSamplerPosition(s, mirror_, o_.data_options.max_missing, window_length_, Sayer()));
+  rng_ = s.rng;
   norm_ = NormalisationOf(checkpoint.model);
-  // A resumed fine-tune goes on saying where it started (--init-from is not repeated).
-  for (const char* key : {"init_from", "init_from_sha256", "init_from_step"}) {
-    const nlohmann::json& options = checkpoint.model.meta.training_options;
-    if (options.contains(key)) training_options_[key] = options.at(key);
-  }
+  CarryInitFrom(checkpoint.model.meta.training_options, &training_options_);
   step_ = resume.step;
-  validation_loss_ = s.value("validation_loss", -1.0);
-  validation_position_ = s.value("validation_position_error", -1.0);
-  elapsed_before_ = s.value("elapsed_seconds", 0.0);
+  validation_loss_ = s.validation_loss;
+  validation_position_ = s.validation_position_error;
+  elapsed_before_ = s.elapsed_seconds;
   Say("resuming " + resume_path_ + " at step " + std::to_string(step_));
   checkpoint_.reset();  // its weights and moments are on the device now
 }
@@ -597,76 +458,19 @@ void TrainingRun::StartFresh() {
     for (double& x : *v) x = static_cast<float>(x);
 }
 
-// --init-from: the file's weights (the input columns it lacks get zero weights, so step 0
-// computes the file's function), statistics and step; AdamW's moments too when MODEL.resume
-// lies next to it at the same step.
+// --init-from: the file's weights, statistics and step, and AdamW's moments when MODEL.resume
+// lies next to it at the same step (lib/train/reconcile.h).
 void TrainingRun::StartFromModelFile() {
-  namespace fs = std::filesystem;
-  std::map<std::string, HostTensor> weights;
-  for (const auto& [name, t] : init_->tensors)
-    if (name.rfind("norm.", 0) != 0) weights[name] = t;
-  HostTensor& inp = weights.at("inp.weight");
-  const int64_t old_in = inp.shape.at(1);
-  if (old_in > config_.d_in)
-    throw Error("--init-from " + o_.init_from + ": its input has " + std::to_string(old_in) +
-                " columns, more than this run's " + std::to_string(config_.d_in));
-  if (old_in < config_.d_in) {
-    std::vector<float> padded(static_cast<size_t>(config_.d_model) * config_.d_in, 0.0f);
-    for (int r = 0; r < config_.d_model; ++r)
-      std::copy(inp.data.begin() + r * old_in, inp.data.begin() + (r + 1) * old_in,
-                padded.begin() + static_cast<size_t>(r) * config_.d_in);
-    inp = HostTensor({config_.d_model, config_.d_in}, std::move(padded));
+  model_->ImportWeights(InitFromWeights(*init_, o_.init_from, config_));
+  if (const std::optional<AdamMoments> moments =
+          InitFromMoments(*init_, o_.init_from, *model_, optimiser_->parameter_count(), Sayer())) {
+    optimiser_->LoadState(moments->m, moments->v, moments->step);
+    Say("AdamW moments and step from " + ResumePathOf(o_.init_from));
   }
-  model_->ImportWeights(weights);
-  // The run's AdamW moments when MODEL.resume lies next to it at the same step: the fine-tune
-  // then continues that optimiser (the new columns' moments start at zero) instead of a fresh
-  // one, whose first bias-corrected steps move every weight by about lr.
-  const std::string init_resume = ResumePathOf(o_.init_from);
-  if (fs::exists(init_resume)) {
-    const ResumeFile r = LoadResumeFile(init_resume);
-    if (r.step != init_->meta.training_step) {
-      Say(init_resume + " is at step " + std::to_string(r.step) + ", the model at " +
-          std::to_string(init_->meta.training_step) + ": AdamW starts afresh");
-    } else {
-      const std::vector<float>& old_m = r.tensors.at("adam.m").data;
-      const std::vector<float>& old_v = r.tensors.at("adam.v").data;
-      std::vector<float> m(static_cast<size_t>(optimiser_->parameter_count()), 0.0f);
-      std::vector<float> v(m.size(), 0.0f);
-      size_t from = 0, to = 0;
-      for (const SilkModel::Parameter& p : model_->parameters()) {
-        const size_t n = static_cast<size_t>(p.value.numel());
-        const bool input = p.name == "inp.weight";
-        const size_t old_n = input ? static_cast<size_t>(config_.d_model) * old_in : n;
-        if (from + old_n > old_m.size() || old_v.size() != old_m.size())
-          throw Error(init_resume + ": its AdamW moments do not fit " + o_.init_from);
-        if (input) {
-          for (int row = 0; row < config_.d_model; ++row)
-            for (int64_t c = 0; c < old_in; ++c) {
-              m[to + row * config_.d_in + c] = old_m[from + row * old_in + c];
-              v[to + row * config_.d_in + c] = old_v[from + row * old_in + c];
-            }
-        } else {
-          std::copy(old_m.begin() + from, old_m.begin() + from + n, m.begin() + to);
-          std::copy(old_v.begin() + from, old_v.begin() + from + n, v.begin() + to);
-        }
-        from += old_n;
-        to += n;
-      }
-      if (from != old_m.size())
-        throw Error(init_resume + ": its AdamW moments do not fit " + o_.init_from);
-      optimiser_->LoadState(m, v, r.state.value("adam_step", r.step));
-      Say("AdamW moments and step from " + init_resume);
-    }
-  }
-  norm_ = NormalisationOf(*init_);
-  ExtendNormalisationForMask(joints_, data_options_, &norm_);
-  if (static_cast<int>(norm_.input_mean.size()) != config_.d_in)
-    throw Error("--init-from " + o_.init_from + ": its input statistics have " +
-                std::to_string(norm_.input_mean.size()) + " values, this run needs " +
-                std::to_string(config_.d_in));
+  norm_ = InitFromNormalisation(*init_, o_.init_from, joints_, data_options_, config_.d_in);
   step_ = init_->meta.training_step;
   Say("starting from " + o_.init_from + " (step " + std::to_string(step_) + ", " +
-      std::to_string(config_.d_in - old_in) + " new input columns at zero)");
+      std::to_string(config_.d_in - InitFromInputColumns(*init_)) + " new input columns at zero)");
 }
 
 // ---- Before the first step ----
@@ -692,34 +496,10 @@ void TrainingRun::Prepare() {
       std::to_string(validation_windows_.size()) + " validation windows; " + config_.preset +
       " model, " + std::to_string(model_->parameter_count()) + " parameters on " +
       rt_->device().device_name + ranks + shards);
-  OpenLog();
+  // Rank 0 keeps the rows of the steps already made (a resumed run makes the later ones again).
+  if (lead_) log_.Open(LogPathOf(o_.out), o_.resume ? step_ : -1);
   PlanMemory();
   MakeValidationBatches();
-}
-
-void TrainingRun::OpenLog() {
-  if (!lead_) return;
-  // Keep the rows of steps already made (a resumed run rewrites what came after). A row cut
-  // short by a kill, a blank or foreign line is dropped, not parsed.
-  const std::string log_path = LogPathOf(o_.out);
-  const std::string header =
-      "step,loss,validation_loss,validation_position_error,lr,grad_norm,samples_per_second,"
-      "elapsed_seconds";
-  const auto commas = std::count(header.begin(), header.end(), ',');
-  std::string text = header + "\n";
-  std::ifstream old(log_path);
-  std::string line;
-  if (o_.resume && std::getline(old, line)) {
-    while (std::getline(old, line)) {
-      if (std::count(line.begin(), line.end(), ',') != commas) continue;
-      char* end = nullptr;
-      const long long row_step = std::strtoll(line.c_str(), &end, 10);
-      if (end == line.c_str() || *end != ',' || row_step < 1 || row_step > step_) continue;
-      text += line + "\n";
-    }
-  }
-  WriteFileAtomically(log_path, text);
-  log_.open(log_path, std::ios::app);
 }
 
 // The largest shard once, then the arena must not grow.
@@ -731,12 +511,7 @@ void TrainingRun::PlanMemory() {
   loss_ = MakeTensor(rt, {1});
   loss_sum_ = MakeTensor(rt, {1});
   Zero(rt, loss_sum_);
-  // The partial sums of the shard tree (SumShards): one per level below the largest node this
-  // rank sums on its device.
-  const int depth = ShardTreeDepth(shards_per_rank_);
-  for (int i = 0; i < depth; ++i)
-    gradient_slots_.push_back(MakeTensor(rt, {model_->parameter_count()}));
-  loss_slots_ = MakeTensor(rt, {std::max(depth, 1)});
+  gradient_sum_.emplace(rt, *model_, loss_, group_, shards_per_rank_);
   arena_.emplace(rt);
   Zero(rt, inputs_);
   Zero(rt, targets_);
@@ -744,25 +519,6 @@ void TrainingRun::PlanMemory() {
   RunModel(max_frames, true, shard_, DropoutDraw{dropout_, 0, 0});
   arena_->set_growth_allowed(false);
   rt.Finish();
-
-  if (!group_.distributed()) return;
-  // Several ranks: each sends the sums of its nodes of the shard tree (gradients and loss) and
-  // its stop flag to rank 0, which adds them in the tree's order and broadcasts the result.
-  for (int r = 0; r < group_.size(); ++r) {
-    const std::vector<ShardRange> nodes =
-        ShardTreeNodesIn(total_shards_, r * shards_per_rank_, (r + 1) * shards_per_rank_);
-    if (r == group_.rank()) my_nodes_ = nodes;
-    node_counts_.push_back(nodes.size());
-    send_counts_.push_back(nodes.size() * (model_->parameter_count() + 1) + 1);
-  }
-  pairwise_ = group_.size() == 2 && node_counts_[0] == 1 && node_counts_[1] == 1;
-  send_.resize(send_counts_[group_.rank()]);
-  if (lead_) {
-    size_t total = 0;
-    for (size_t count : send_counts_) total += count;
-    gathered_.resize(total);
-  }
-  summed_.resize(model_->parameter_count() + 2);  // gradients, loss, stop flag
 }
 
 // Fixed batches of one shard at three gap lengths (the same whatever the number of ranks).
@@ -823,43 +579,16 @@ bool TrainingRun::TrainStep() {
   if (control_)
     controls_ =
         DrawWindowControls(o_.seed, step_, global_batch_, missing, o_.extra_keys, o_.known_root);
-  bool stop;
-  if (group_.distributed()) {
-    stop = SumOverRanks(windows, missing);
-  } else {
-    SumShards(windows, missing, {0, total_shards_}, 0);
-    // Read the flag once: a signal that comes later (e.g. during the validation) is handled
-    // after the next step, which then validates, logs and checkpoints.
-    stop = g_stop_requested;
-  }
+  // The stop flag is read once: a signal that comes later (e.g. during the validation) is
+  // handled after the next step, which then validates, logs and checkpoints.
+  const bool stop =
+      gradient_sum_->Sum([&](int shard) { RunShard(windows, missing, shard); }, g_stop_requested);
   Accumulate(*rt_, loss_sum_, loss_);
   lr_ = NoamLearningRate(o_.lr_factor, config_.d_model, step_, o_.warmup) *
         CooldownFactor(step_, o_.steps, o_.lr_cooldown);
   optimiser_->Step(static_cast<float>(lr_));
   ++interval_steps_;
   return stop;
-}
-
-// The gradients and loss of the shards of `node`, summed as the shard tree does, into the
-// model's gradient buffer and loss_. The left half's sum waits in slot `depth` while the right
-// half runs (every backward overwrites the gradient buffer).
-void TrainingRun::SumShards(const std::vector<WindowRef>& windows, int missing, ShardRange node,
-                            int depth) {
-  if (node.hi - node.lo == 1) {
-    RunShard(windows, missing, node.lo);
-    return;
-  }
-  const cl::Runtime& rt = *rt_;
-  const Tensor grads = model_->flat_gradients();
-  const Tensor slot = gradient_slots_.at(depth);
-  const Tensor loss_slot = TensorOver(loss_slots_.buffer, depth, {1});
-  const int mid = ShardTreeSplit(node.lo, node.hi);
-  SumShards(windows, missing, {node.lo, mid}, depth + 1);
-  rt.queue().Copy(grads.buffer, 0, slot.buffer, 0, grads.numel() * sizeof(float));
-  rt.queue().Copy(loss_.buffer, 0, loss_slot.buffer, depth * sizeof(float), sizeof(float));
-  SumShards(windows, missing, {mid, node.hi}, depth + 1);
-  Add(rt, grads, slot, grads);  // right + left: a + b has the bits of b + a
-  Add(rt, loss_, loss_slot, loss_);
 }
 
 // Forward and backward of global shard `shard` (windows [shard * shard_, ...) of the draw).
@@ -901,65 +630,6 @@ Tensor TrainingRun::RunModel(int frames, bool backward, int loss_windows,
   return y;
 }
 
-// Several ranks: this rank's tree nodes on its device, copied to the host and gathered on
-// rank 0, which sums them in the tree's order (SumShardTree) and broadcasts gradients, loss
-// and the stop flags (one stopping rank stops all at the same step). Not MPI_Allreduce (but for
-// two ranks of one node each): its order of additions depends on the number of ranks and the
-// message size.
-bool TrainingRun::SumOverRanks(const std::vector<WindowRef>& windows, int missing) {
-  const cl::Runtime& rt = *rt_;
-  const Tensor grads = model_->flat_gradients();
-  const size_t count = static_cast<size_t>(grads.numel()), width = count + 1;
-  const size_t bytes = count * sizeof(float);
-  for (size_t i = 0; i < my_nodes_.size(); ++i) {
-    SumShards(windows, missing, my_nodes_[i], 0);
-    rt.Finish();  // this rank's backward
-    const auto copying = Clock::now();
-    rt.queue().Read(grads.buffer, 0, bytes, send_.data() + i * width);
-    rt.queue().Read(loss_.buffer, 0, sizeof(float), send_.data() + i * width + count);
-    copy_seconds_ += SecondsSince(copying);
-  }
-  send_.back() = g_stop_requested ? 1.0f : 0.0f;  // read once, as in one process
-  const auto waiting = Clock::now();
-  group_.Barrier();  // for the figures only: the wait for the slower rank, not the exchange
-  const auto summing = Clock::now();
-  if (pairwise_) {
-    // Two ranks of one tree node each: the tree's last addition is a + b for every element,
-    // which MPI_Allreduce computes exactly (one addition of two operands, commutative), with
-    // less traffic through rank 0 than a gather and a broadcast.
-    group_.Sum(send_.data(), send_.size());
-    std::copy(send_.begin(), send_.end(), summed_.begin());
-  } else {
-    FixedOrderSum(width);
-  }
-  const auto summed = Clock::now();
-  rt.queue().Write(grads.buffer, 0, bytes, summed_.data());
-  rt.queue().Write(loss_.buffer, 0, sizeof(float), summed_.data() + count);
-  allreduce_seconds_ += std::chrono::duration<double>(summed - summing).count();
-  wait_seconds_ += std::chrono::duration<double>(summing - waiting).count();
-  copy_seconds_ += SecondsSince(summed);
-  return summed_.back() > 0;
-}
-
-// Rank 0 gathers every rank's node sums and stop flag, adds the nodes in the shard tree's order
-// and broadcasts the sum and whether some rank stops.
-void TrainingRun::FixedOrderSum(size_t width) {
-  group_.Gather(send_.data(), send_counts_, gathered_.data());
-  if (lead_) {
-    std::vector<const float*> nodes;
-    float stop = 0;
-    size_t offset = 0;
-    for (int r = 0; r < group_.size(); ++r) {
-      for (size_t i = 0; i < node_counts_[r]; ++i) nodes.push_back(&gathered_[offset + i * width]);
-      offset += send_counts_[r];
-      stop = std::max(stop, gathered_[offset - 1]);
-    }
-    SumShardTree(total_shards_, group_.size(), nodes, width, summed_.data());
-    summed_.back() = stop;
-  }
-  group_.Broadcast(summed_.data(), summed_.size());
-}
-
 // ---- Validation, log, checkpoints ----
 
 // Rank 0: the L1 loss and position error of the fixed validation batches (means over them).
@@ -990,11 +660,9 @@ void TrainingRun::LogRow() {
   const double samples_per_second = interval_steps_ * global_batch_ / seconds;
   const double eta = (o_.steps - step_) * seconds / interval_steps_;
   const float grad_norm = optimiser_->LastGradientNorm();
-  char row[256];
-  std::snprintf(row, sizeof row, "%lld,%.6f,%.6f,%.4f,%.6e,%.4f,%.1f,%.1f",
-                static_cast<long long>(step_), mean_loss, validation_loss_, validation_position_,
-                lr_, grad_norm, samples_per_second, elapsed_before_ + SecondsSince(start_));
-  if (lead_) log_ << row << "\n" << std::flush;
+  if (lead_)
+    log_.Append({step_, mean_loss, validation_loss_, validation_position_, lr_, grad_norm,
+                 samples_per_second, elapsed_before_ + SecondsSince(start_)});
   if (!o_.quiet && lead_) {
     char validation_text[64] = "-";  // no validation yet
     if (validation_loss_ >= 0)
@@ -1039,25 +707,23 @@ void TrainingRun::ConfirmIdenticalWeights() {
 }
 
 void TrainingRun::WriteCheckpoint() {
+  ResumeState state;
+  state.config = ModelConfigJson(config_);
+  state.feature_layout = layout_json_;
+  state.rng = rng_;
+  state.sampler = sampler_->position();
+  state.max_missing = o_.data_options.max_missing;
+  state.mirror = mirror_;
+  state.gap_draw = gap_draw_;
+  state.dropout = dropout_;
+  state.seed = o_.seed;
+  state.adam_step = optimiser_->step();
+  state.validation_loss = validation_loss_;
+  state.validation_position_error = validation_position_;
+  state.elapsed_seconds = elapsed_before_ + SecondsSince(start_);
   ResumeFile resume;
   resume.step = step_;
-  std::ostringstream rng_text;
-  rng_text << rng_;
-  const WindowSampler::Position position = sampler_->position();
-  resume.state = {{"config", ModelConfigJson(config_)},
-                  {"feature_layout", layout_json_},
-                  {"rng", rng_text.str()},
-                  {"sampler_epoch", position.epoch},
-                  {"sampler_index", position.index},
-                  {"max_missing", o_.data_options.max_missing},
-                  {"mirror", mirror_},
-                  {"gap_draw", GapDrawName(gap_draw_)},
-                  {"dropout", dropout_},
-                  {"seed", o_.seed},
-                  {"adam_step", optimiser_->step()},
-                  {"validation_loss", validation_loss_},
-                  {"validation_position_error", validation_position_},
-                  {"elapsed_seconds", elapsed_before_ + SecondsSince(start_)}};
+  resume.state = ResumeStateJson(state);
   std::vector<float> m, v;
   optimiser_->SaveState(&m, &v);
   resume.tensors["adam.m"] = FlatTensor(std::move(m));
@@ -1072,8 +738,9 @@ void TrainingRun::WriteCheckpoint() {
 
 void TrainingRun::SayDone() {
   const size_t parameter_bytes = size_t(model_->parameter_count()) * sizeof(float);
-  const size_t device_bytes = arena_->reserved_bytes() + parameter_bytes * 4 +  // values, grads,
-                              parameter_bytes * gradient_slots_.size();         // m, v; the slots
+  const size_t device_bytes = arena_->reserved_bytes() +
+                              parameter_bytes * 4 +  // values, gradients, m, v
+                              parameter_bytes * gradient_sum_->gradient_slots();  // the slots
   Say("done: " + std::to_string(step_ - first_step_) + " steps in " +
       Duration(SecondsSince(start_)) + "; model " + o_.out + ", peak device memory " +
       std::to_string(device_bytes >> 20) + " MiB");
@@ -1083,8 +750,8 @@ void TrainingRun::SayDone() {
   std::snprintf(text, sizeof text,
                 "%d ranks: all-reduce %.2f ms/step, waiting for the slower rank %.2f ms/step, "
                 "gradient copies device<->host %.2f ms/step",
-                group_.size(), allreduce_seconds_ * per_step, wait_seconds_ * per_step,
-                copy_seconds_ * per_step);
+                group_.size(), gradient_sum_->exchange_seconds() * per_step,
+                gradient_sum_->wait_seconds() * per_step, gradient_sum_->copy_seconds() * per_step);
   Say(text);
 }
 
