@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "cli/command.h"
+#include "cli/options.h"
 #include "lib/model/model_average.h"
 #include "lib/model/model_file.h"
 #include "lib/util/error.h"
@@ -15,11 +16,10 @@ namespace {
 int Run(const Args& args) {
   namespace po = boost::program_options;
   std::vector<std::string> inputs;
-  std::string out;
   po::options_description opts("options");
   opts.add_options()("model", po::value(&inputs)->multitoken(),
-                     "model files of one training run (at least two)")(
-      "out,o", po::value(&out), "the averaged model file (required; written atomically)");
+                     "model files of one training run (at least two)");
+  AddOutputOption(opts, "the averaged model file (required; written atomically)");
   po::positional_options_description positional;
   positional.add("model", -1);
   po::variables_map vm;
@@ -32,6 +32,7 @@ int Run(const Args& args) {
                    "See docs/training.md, \"Averaging checkpoints\".",
                    opts, positional, vm))
     return 0;
+  const std::string out = OutputOption(vm, "");
   if (out.empty()) throw Error("give the output file with -o");
   if (inputs.size() < 2)
     throw Error("averaging needs at least two model files, got " + std::to_string(inputs.size()));

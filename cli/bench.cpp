@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "cli/command.h"
+#include "cli/options.h"
 #include "lib/eval/speed_bench.h"
 
 namespace silk::cli {
@@ -27,9 +28,9 @@ int Run(const Args& args) {
   BenchOptions o;
   std::string only;
   po::options_description options("options");
-  options.add_options()("preset", po::value(&o.preset)->default_value(o.preset),
-                        "model sizes: tiny, small or paper")(
-      "batch", po::value(&o.batch)->default_value(o.batch), "windows per training step")(
+  AddPresetOption(options);
+  options.add_options()("batch", po::value(&o.batch)->default_value(o.batch),
+                        "windows per training step")(
       "frames", po::value(&o.frames)->default_value(o.frames), "frames per window")(
       "joints", po::value(&o.joints)->default_value(o.joints),
       "skeleton joints J (d_in = 18J + 8, d_out = 9J + 4)")(
@@ -38,9 +39,9 @@ int Run(const Args& args) {
       "dropout", po::value(&o.dropout)->default_value(0.0),
       "dropout probability of the training step (as silk train --dropout; 0 = none)")(
       "only", po::value(&only)->default_value(""),
-      "comma-separated subset of gemm,forward,train,fill (default: all)")(
-      "device", po::value(&o.device)->default_value(""),
-      "OpenCL device selector (substring of platform or device name; default $SILK_DEVICE)")(
+      "comma-separated subset of gemm,forward,train,fill (default: all)");
+  AddDeviceOption(options);
+  options.add_options()(
       "profiling", po::bool_switch(&o.profiling),
       "create the queue with profiling enabled (for POCL_TRACING=text; see bench/profile)")(
       "clblast", po::value(&o.clblast_overrides)->composing(),
@@ -60,6 +61,8 @@ int Run(const Args& args) {
                    options, positional, vm)) {
     return 0;
   }
+  o.preset = PresetOption(vm);
+  o.device = DeviceOption(vm);
   o.sections = SplitCommas(only);
   o.gemm_backends = SplitCommas(vm["gemm-backends"].as<std::string>());
   CheckBenchOptions(o);  // bad options: the error line alone, before the progress line

@@ -4,6 +4,7 @@
 #include <string>
 
 #include "cli/command.h"
+#include "cli/options.h"
 #include "dataio/bvh.h"
 #include "dataio/feature_stream.h"
 #include "dataio/features.h"
@@ -19,12 +20,11 @@ int Run(const Args& args) {
   po::options_description options("options");
   options.add_options()("input", po::value<std::string>()->default_value("-"),
                         "BVH file to read, - for stdin")(
-      "output,o", po::value<std::string>()->default_value("-"),
-      "feature stream to write, - for stdout")(
       "pelvis", po::value<std::string>(),
       "joint that carries the trajectory (default: found by name: Hips, pelvis, ...)")(
       "forward", po::value<std::string>(),
       "pelvis-local forward axis, one of +X -X +Y -Y +Z -Z (default: detected over the clip)");
+  AddOutputOption(options, "feature stream to write, - (the default) for stdout");
   po::positional_options_description positional;
   positional.add("input", 1);
   po::variables_map vm;
@@ -34,7 +34,7 @@ int Run(const Args& args) {
                    options, positional, vm)) {
     return 0;
   }
-  const std::string input = vm["input"].as<std::string>();
+  const std::string input = vm["input"].as<std::string>(), output = OutputOption(vm, "-");
   const Motion motion = ReadBvhFile(input);
   CheckUtf8Names(motion.skeleton, input == "-" ? "<stdin>" : input);
   FeatureRig rig;
@@ -57,7 +57,7 @@ int Run(const Args& args) {
   clip.header.frame_time = motion.frame_time;
   clip.header.rig = rig;
   clip.poses = PosesOf(motion, rig);
-  WriteFeatureStreamFile(vm["output"].as<std::string>(), clip);
+  WriteFeatureStreamFile(output, clip);
   return 0;
 }
 

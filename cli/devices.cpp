@@ -6,6 +6,7 @@
 #include <string>
 
 #include "cli/command.h"
+#include "cli/options.h"
 #include "lib/compute/device.h"
 
 namespace silk::cli {
@@ -15,15 +16,13 @@ namespace {
 int Run(const Args& args) {
   namespace po = boost::program_options;
   po::options_description options("options");
-  options.add_options()("json", "print a JSON array instead of a table")(
-      "device", po::value<std::string>()->default_value(""),
-      "mark the device this selector picks (a substring of platform or device name; default "
-      "$SILK_DEVICE, else the first GPU, else the first CPU)");
+  options.add_options()("json", "print a JSON array instead of a table");
+  AddDeviceOption(options);
   po::positional_options_description positional;
   po::variables_map vm;
   if (!ParseOrHelp(args, "devices", "[--json] [--device NAME]",
                    "Lists the OpenCL devices with their memory and compute units; '*' marks the "
-                   "one silk would use.",
+                   "one silk would use (with --device: the one that selector picks).",
                    options, positional, vm)) {
     return 0;
   }
@@ -31,7 +30,7 @@ int Run(const Args& args) {
   // A selector that matches nothing still lists the devices (that is when the list helps).
   cl::DeviceInfo chosen;
   try {
-    chosen = cl::SelectDevice(vm["device"].as<std::string>());
+    chosen = cl::SelectDevice(DeviceOption(vm));
   } catch (const Error& e) {
     std::cerr << "silk devices: warning: " << e.what() << "\n";
   }

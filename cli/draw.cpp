@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "cli/command.h"
+#include "cli/options.h"
 #include "dataio/bvh.h"
 #include "lib/render/pose_strip.h"
 #include "lib/render/svg_plot.h"
@@ -33,7 +34,7 @@ void ParseFrameRange(const std::string& text, int* first, int* last) {
 int Run(const Args& args) {
   namespace po = boost::program_options;
   std::vector<std::string> inputs, gap_texts, key_texts;
-  std::string out = "-", frames_text, title;
+  std::string frames_text, title;
   int every = 0, height = 150;
   po::options_description opts("options");
   opts.add_options()("in", po::value(&inputs)->multitoken(),
@@ -47,9 +48,10 @@ int Run(const Args& args) {
       "else the whole clip)")("every", po::value(&every),
                               "draw every N-th frame (default: about 40 figures per row)")(
       "height", po::value(&height)->default_value(height), "figure height in pixels")(
-      "title", po::value(&title), "picture title (default: the first file name)")(
-      "out,o", po::value(&out)->default_value(out),
-      "picture file: .svg, or .png (needs rsvg-convert); - = SVG on stdout");
+      "title", po::value(&title), "picture title (default: the first file name)");
+  AddOutputOption(opts,
+                  "picture file: .svg, or .png (needs rsvg-convert); - (the default) = SVG on "
+                  "stdout");
   po::positional_options_description positional;
   positional.add("in", -1);
   po::variables_map vm;
@@ -60,6 +62,7 @@ int Run(const Args& args) {
                    "and the original) are drawn in rows at the same frames.",
                    opts, positional, vm))
     return 0;
+  const std::string out = OutputOption(vm, "-");
   if (inputs.empty()) inputs.push_back("-");
   if (std::count(inputs.begin(), inputs.end(), "-") > 1)
     throw Error("stdin (-) can be read only once");

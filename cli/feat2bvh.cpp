@@ -3,6 +3,7 @@
 #include <string>
 
 #include "cli/command.h"
+#include "cli/options.h"
 #include "dataio/bvh.h"
 #include "dataio/feature_stream.h"
 #include "dataio/ik.h"
@@ -19,11 +20,11 @@ int Run(const Args& args) {
   po::options_description options("options");
   options.add_options()("input", po::value<std::string>()->default_value("-"),
                         "feature stream to read, - for stdin")(
-      "output,o", po::value<std::string>()->default_value("-"), "BVH file to write, - for stdout")(
       "ik", po::value<std::string>()->default_value("legs"),
       "two-bone IK on none, legs (hip-knee-ankle) or limbs (also shoulder-elbow-wrist)")(
       "ik-chains", po::value<std::string>(),
       "explicit IK chains by joint name, \"A,B,C;D,E,F\" (replaces --ik's chains)");
+  AddOutputOption(options, "BVH file to write, - (the default) for stdout");
   po::positional_options_description positional;
   positional.add("input", 1);
   po::variables_map vm;
@@ -35,6 +36,7 @@ int Run(const Args& args) {
                    options, positional, vm)) {
     return 0;
   }
+  const std::string output = OutputOption(vm, "-");
   const IkMode mode = ParseIkMode(vm["ik"].as<std::string>());
   const FeatureClip clip = ReadFeatureStreamFile(vm["input"].as<std::string>());
   ReconstructOptions reconstruct;
@@ -43,7 +45,7 @@ int Run(const Args& args) {
                             : FindIkChains(clip.header.skeleton, mode);
   const Motion motion =
       MotionOfPoses(clip.poses, clip.header.skeleton, clip.header.frame_time, reconstruct);
-  WriteBvhFile(vm["output"].as<std::string>(), motion);
+  WriteBvhFile(output, motion);
   return 0;
 }
 

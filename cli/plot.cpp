@@ -4,6 +4,7 @@
 #include <string>
 
 #include "cli/command.h"
+#include "cli/options.h"
 #include "lib/render/svg_plot.h"
 #include "lib/util/error.h"
 
@@ -12,17 +13,18 @@ namespace {
 
 int Run(const Args& args) {
   namespace po = boost::program_options;
-  std::string log_path = "-", out = "-", title;
+  std::string log_path = "-", title;
   bool log_y = false;
   int width = 900;
   po::options_description opts("options");
   opts.add_options()("log", po::value(&log_path)->default_value(log_path),
                      "the CSV log of silk train (MODEL.log.csv; - = stdin)")(
-      "out,o", po::value(&out)->default_value(out),
-      "chart file: .svg, or .png (needs rsvg-convert); - = SVG on stdout")(
       "title", po::value(&title), "chart title (default: the log file name)")(
       "log-y", po::bool_switch(&log_y), "logarithmic y axes")(
       "width", po::value(&width)->default_value(width), "chart width in pixels");
+  AddOutputOption(opts,
+                  "chart file: .svg, or .png (needs rsvg-convert); - (the default) = SVG on "
+                  "stdout");
   po::positional_options_description positional;
   positional.add("log", 1);
   po::variables_map vm;
@@ -32,6 +34,7 @@ int Run(const Args& args) {
                    "panel) from the log that silk train writes next to the model.",
                    opts, positional, vm))
     return 0;
+  const std::string out = OutputOption(vm, "-");
   if (width < 300 || width > 10000) throw Error("--width must be between 300 and 10000");
   CheckImagePath(out);
   if (!vm.count("title"))

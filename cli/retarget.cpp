@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "cli/command.h"
+#include "cli/options.h"
 #include "dataio/bvh.h"
 #include "dataio/feature_stream.h"
 #include "dataio/features.h"
@@ -215,11 +216,6 @@ int Run(const Args& args) {
       "to", po::value<std::string>(),
       "the target rig: a BVH file (its skeleton; its own motion profiles the rig) or a silk "
       "model file (.safetensors, or detected by content: its skeleton and mean pose)")(
-      "output,o", po::value<std::string>(),
-      "one input: the file to write (- for stdout, the default); a .bvh suffix writes BVH, any "
-      "other a feature stream, stdout the input's format. A folder or several inputs: the "
-      "folder (created if missing) that gets one file per input, named after it (NAME.bvh)")(
-      "out", po::value<std::string>(), "the same as --output")(
       "output-format", po::value<std::string>(),
       "bvh or feat (default: from -o's suffix; stdout: the input's format; a folder: bvh, feat "
       "writes NAME.feat); must not contradict a .bvh or .feat suffix")(
@@ -228,6 +224,11 @@ int Run(const Args& args) {
       "joint-map", po::value<std::string>(),
       "a file of 'rig_joint slot' lines mapping the inputs' joints (default: found by names, "
       "else the hierarchy; docs/retargeting.md); used for every input");
+  AddOutputOption(
+      options,
+      "one input: the file to write (- for stdout, the default); a .bvh suffix writes BVH, any "
+      "other a feature stream, stdout the input's format. A folder or several inputs: the "
+      "folder (created if missing) that gets one file per input, named after it (NAME.bvh)");
   po::positional_options_description positional;
   positional.add("input", -1);
   po::variables_map vm;
@@ -251,11 +252,9 @@ int Run(const Args& args) {
   }
   if (!vm.count("input")) throw Error("no input given: pass BVH files, folders or - (stdin)");
   if (!vm.count("to")) throw Error("no target given: pass --to TARGET.bvh or --to MODEL.safetensors");
-  if (vm.count("output") && vm.count("out")) throw Error("-o/--output and --out exclude each other");
-  const bool output_given = vm.count("output") || vm.count("out");
-  const std::string output =
-      vm.count("output") ? vm["output"].as<std::string>()
-                         : (vm.count("out") ? vm["out"].as<std::string>() : std::string("-"));
+  const std::optional<std::string> given_output = GivenOutput(vm);
+  const bool output_given = given_output.has_value();
+  const std::string output = given_output.value_or("-");
   if (output.empty()) throw Error("-o: expected a file, a folder or -");
   const std::string format_option =
       vm.count("output-format") ? vm["output-format"].as<std::string>() : "";

@@ -3,6 +3,7 @@
 #include <iostream>
 
 #include "cli/command.h"
+#include "cli/options.h"
 #include "lib/eval/lafan1.h"
 #include "lib/train/distributed.h"
 #include "lib/train/trainer.h"
@@ -28,8 +29,8 @@ bool g_training = false;  // options parsed, Train called
 int RunTrain(const Args& args) {
   namespace po = boost::program_options;
   TrainOptions o;
-  std::string preset = "small", subjects, validation, pose_space = "root", velocity = "input",
-              fill = "zeros", mirror = "auto", gap_draw;
+  std::string subjects, validation, pose_space = "root", velocity = "input", fill = "zeros",
+                                    mirror = "auto", gap_draw;
   double dropout = 0;
   int d_model = 0, layers = 0, heads = 0, d_ff = 0;
   po::options_description opts("options");
@@ -38,11 +39,12 @@ int RunTrain(const Args& args) {
       "subjects", po::value(&subjects), "subjects to train on, e.g. 1-4 (by the subjectN token)")(
       "validation-takes", po::value(&validation),
       "held-out takes, comma-separated file names without .bvh ('' = none; default "
-      "walk4_subject1,push1_subject2 when present, else the last take)")(
-      "out,o", po::value(&o.out)->default_value(o.out), "model file to write")(
-      "preset", po::value(&preset)->default_value(preset), "tiny | small | paper")(
-      "d-model", po::value(&d_model), "free size: model width (overrides the preset)")(
-      "layers", po::value(&layers), "free size: encoder layers")(
+      "walk4_subject1,push1_subject2 when present, else the last take)");
+  AddOutputOption(opts, "model file to write (default " + o.out + ")");
+  AddPresetOption(opts);
+  opts.add_options()("d-model", po::value(&d_model),
+                     "free size: model width (overrides the preset)")("layers", po::value(&layers),
+                                                                      "free size: encoder layers")(
       "heads", po::value(&heads), "free size: attention heads")("d-ff", po::value(&d_ff),
                                                                 "free size: feed-forward width")(
       "batch", po::value(&o.batch)->default_value(o.batch),
@@ -58,10 +60,9 @@ int RunTrain(const Args& args) {
       "lr-cooldown", po::value(&o.lr_cooldown)->default_value(o.lr_cooldown),
       "the last N steps of --steps scale that rate linearly down towards zero (the last step "
       "has 1/N of it; 0 = none, the design's schedule; a resumed run: as given now)")(
-      "seed", po::value(&o.seed)->default_value(o.seed), "initialisation and data-order seed")(
-      "device", po::value(&o.device),
-      "OpenCL device (substring of platform/device name); under mpirun one "
-      "per local rank: a,b,... or the matches in turn")(
+      "seed", po::value(&o.seed)->default_value(o.seed), "initialisation and data-order seed");
+  AddDeviceOption(opts);
+  opts.add_options()(
       "checkpoint-every", po::value(&o.checkpoint_every)->default_value(o.checkpoint_every),
       "steps between checkpoints")("log-every", po::value(&o.log_every)->default_value(o.log_every),
                                    "steps between progress lines / CSV rows")(
@@ -107,9 +108,14 @@ int RunTrain(const Args& args) {
                    "Trains a SILK model on BVH files of one skeleton. Writes OUT (the model), "
                    "OUT.resume (checkpoint for --resume), OUT.log.csv (the loss log; draw it with "
                    "silk plot) and OUT.cache/ (features per file). Progress goes to stderr; "
-                   "Ctrl-C writes a checkpoint and stops.",
+                   "Ctrl-C writes a checkpoint and stops. Under mpirun each local rank takes "
+                   "one device: --device a,b,... lists one per rank, one selector matching "
+                   "several devices gives them out in turn.",
                    opts, positional, vm))
     return 0;
+  o.out = OutputOption(vm, o.out);
+  o.device = DeviceOption(vm);
+  const std::string preset = PresetOption(vm);
   if (!subjects.empty()) o.subjects = ParseSubjectList(subjects);
   if (vm.count("validation-takes")) o.validation_takes = SplitCommas(validation);
   o.data_options.pose_space = ParsePoseSpace(pose_space);

@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "cli/command.h"
+#include "cli/options.h"
 #include "lib/compute/clblast_tuner.h"
 #include "lib/compute/clblast_tuning.h"
 #include "lib/compute/device.h"
@@ -37,16 +38,14 @@ using namespace silk::cl::tuner;  // NOLINT: the tuner driver of lib/compute/clb
 
 int Run(const Args& args) {
   namespace po = boost::program_options;
-  std::string device_selector, preset = "small", output;
   int batch = 64, frames = 41, joints = 22;
   double budget = 300, fraction = 0.002;
   bool tune_direct = false;
   po::options_description options("options");
-  options.add_options()("device", po::value(&device_selector)->default_value(""),
-                        "OpenCL device selector (default $SILK_DEVICE)")(
-      "preset", po::value(&preset)->default_value(preset),
-      "model sizes whose GEMM shapes are tuned: tiny, small or paper")(
-      "batch", po::value(&batch)->default_value(batch), "windows per training step")(
+  AddDeviceOption(options);
+  AddPresetOption(options);
+  options.add_options()("batch", po::value(&batch)->default_value(batch),
+                        "windows per training step")(
       "frames", po::value(&frames)->default_value(frames), "frames per window")(
       "joints", po::value(&joints)->default_value(joints), "skeleton joints J")(
       "budget-seconds", po::value(&budget)->default_value(budget),
@@ -58,9 +57,10 @@ int Run(const Args& args) {
       "docs/performance.md)")(
       "fraction", po::value(&fraction)->default_value(fraction),
       "the tuners' -fraction: the share of the random search space sampled")(
-      "output", po::value(&output)->default_value(""),
-      "tuning file to write (default: the device's cache file, $SILK_TUNING_FILE or "
-      "$XDG_CACHE_HOME/silk/clblast-DEVICE.json)")("json", "print the result as one JSON object");
+      "json", "print the result as one JSON object");
+  AddOutputOption(options,
+                  "tuning file to write (default: the device's cache file, $SILK_TUNING_FILE or "
+                  "$XDG_CACHE_HOME/silk/clblast-DEVICE.json)");
   po::positional_options_description positional;
   po::variables_map vm;
   if (!ParseOrHelp(args, "tune", "[--device NAME] [--preset small] [--budget-seconds 300]",
@@ -72,6 +72,8 @@ int Run(const Args& args) {
                    options, positional, vm)) {
     return 0;
   }
+  const std::string device_selector = DeviceOption(vm), preset = PresetOption(vm);
+  std::string output = OutputOption(vm, "");
   if (!(budget > 0) || !(fraction > 0) || fraction > 1)
     throw Error("--budget-seconds must be > 0 and --fraction in (0, 1]");
   const std::string xgemm_tuner = FindOnPath("clblast_tuner_xgemm");
