@@ -33,7 +33,8 @@ int Run(const Args& args) {
                         "windows per training step")(
       "frames", po::value(&o.frames)->default_value(o.frames), "frames per window")(
       "joints", po::value(&o.joints)->default_value(o.joints),
-      "skeleton joints J (d_in = 18J + 8, d_out = 9J + 4)")(
+      "skeleton joints J: the model has the shipped model's input and output widths for J "
+      "joints (411 and 202 for 22)")(
       "repeats", po::value(&o.repeats)->default_value(o.repeats),
       "timed runs per measurement after one warm-up; the median is reported")(
       "dropout", po::value(&o.dropout)->default_value(0.0),

@@ -83,7 +83,7 @@ int Run(const Args& args) {
         "clblast_tuner_xgemm / clblast_tuner_xgemm_direct not found on PATH: install "
         "Debian's clblast-utils (apt-get install clblast-utils)");
 
-  ModelConfig c = ModelConfig::Preset(preset, 18 * joints + 8, 9 * joints + 4);
+  ModelConfig c = BenchModelConfig(preset, joints);
   c.Validate();
   const int64_t rows = static_cast<int64_t>(batch) * frames, d = c.d_model;
   const std::vector<Shape3> projections = {

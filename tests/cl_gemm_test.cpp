@@ -145,7 +145,7 @@ void ExpectBothBackends(const std::vector<GemmCase>& cases, double tolerance) {
 }
 
 std::vector<GemmCase> ModelCases(const std::string& preset, int64_t windows) {
-  const ModelConfig config = ModelConfig::Preset(preset, 18 * 22 + 8, 9 * 22 + 4);
+  const ModelConfig config = BenchModelConfig(preset, 22);
   std::vector<GemmCase> cases;
   for (const GemmMeasurement& g : StepGemms(config, windows, 41))
     cases.push_back({preset + " " + g.name, g.batch, g.m, g.n, g.k, g.transpose_a, g.transpose_b});

@@ -10,6 +10,8 @@
 #include <sstream>
 #include <string>
 
+#include "lib/eval/speed_bench.h"
+#include "lib/model/model_file.h"
 #include "tests/cli_harness.h"
 
 namespace {
@@ -31,8 +33,14 @@ TEST(CliBench, TinyJsonHasEveryMeasurement) {
   EXPECT_EQ(j.at("batch"), 64);
   EXPECT_EQ(j.at("frames"), 41);
   EXPECT_EQ(j.at("config").at("d_model"), 64);
-  EXPECT_EQ(j.at("config").at("d_in"), 18 * 22 + 8);
-  EXPECT_EQ(j.at("config").at("d_out"), 9 * 22 + 4);
+  // The shipped model's widths, from the layout functions and from the model file itself.
+  const silk::DataOptions shipped = silk::ShippedDataOptions();
+  EXPECT_EQ(j.at("config").at("d_in"), silk::InputFeatureCount(22, shipped));
+  EXPECT_EQ(j.at("config").at("d_out"), silk::OutputFeatureCount(22, shipped));
+  const silk::ModelFile model =
+      silk::LoadModelFile(std::string(SILK_SOURCE_DIR) + "/models/silk-small-lafan1.safetensors");
+  EXPECT_EQ(j.at("config").at("d_in"), model.meta.config.d_in);
+  EXPECT_EQ(j.at("config").at("d_out"), model.meta.config.d_out);
   EXPECT_EQ(j.at("statistic"), "median");
   EXPECT_EQ(j.at("dropout"), 0.0);
 
@@ -79,13 +87,14 @@ TEST(CliBench, TinyJsonHasEveryMeasurement) {
   }
   EXPECT_NEAR(j.at("train_samples_per_second").get<double>(), 64 / train, 1e-6 * (64 / train));
 
-  // Parameters as counted by torch_reference.py for tiny (J = 22): inp 404*64+64, relpos
-  // (16+16) + 1 + (16*16+16), per layer 2*128 + 64*192+192 + 64*64+64 + 64*256+256 + 256*64+64,
-  // final norm 128, out 64*202+202.
+  // Parameters as torch_reference.py counts them for tiny, at the shipped model's widths (d_in
+  // 411, d_out 202 for J = 22): inp 411*64+64, relpos (16+16) + 1 + (16*16+16), per layer
+  // 2*128 + 64*192+192 + 64*64+64 + 64*256+256 + 256*64+64, final norm 128, out 64*202+202.
+  const int64_t d_in = j.at("config").at("d_in"), d_out = j.at("config").at("d_out");
   const int64_t params =
-      404 * 64 + 64 + 32 + 1 + 272 +
-      2 * (256 + 64 * 192 + 192 + 64 * 64 + 64 + 64 * 256 + 256 + 256 * 64 + 64) + 128 + 64 * 202 +
-      202;
+      d_in * 64 + 64 + 32 + 1 + 272 +
+      2 * (256 + 64 * 192 + 192 + 64 * 64 + 64 + 64 * 256 + 256 + 256 * 64 + 64) + 128 +
+      64 * d_out + d_out;
   EXPECT_EQ(j.at("params"), params);
   const auto& memory = j.at("memory");
   // Values, gradients and both Adam moments; the first two pad each of the 35 tensors to 64 floats.

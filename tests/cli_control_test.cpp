@@ -18,6 +18,7 @@
 #include "dataio/feature_stream.h"
 #include "lib/model/model_file.h"
 #include "lib/util/atomic_file.h"
+#include "lib/windows/layout.h"
 #include "tests/cli_harness.h"
 
 namespace silk {
@@ -183,7 +184,9 @@ TEST(CliControl, TinyControlModelFillsEvaluatesAndDraws) {
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const ModelFile file = LoadModelFile(model);
   EXPECT_EQ(file.meta.feature_layout.at("known_mask"), true);
-  EXPECT_EQ(file.meta.config.d_in, 18 * 22 + 8 + 7);
+  DataOptions control;
+  control.known_mask = true;
+  EXPECT_EQ(file.meta.config.d_in, InputFeatureCount(22, control));
 
   const std::string feat = kTmp + "example.feat";
   ASSERT_EQ(Bash("$SILK bvh2feat " + kExample + " -o " + feat).exit_code, 0);

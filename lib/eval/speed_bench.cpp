@@ -214,6 +214,18 @@ double BenchResult::train_samples_per_second() const {
   return train_step_seconds > 0 ? options.batch / train_step_seconds : 0.0;
 }
 
+DataOptions ShippedDataOptions() {
+  DataOptions options;
+  options.known_mask = true;
+  return options;
+}
+
+ModelConfig BenchModelConfig(const std::string& preset, int joints) {
+  const DataOptions data = ShippedDataOptions();
+  return ModelConfig::Preset(preset, InputFeatureCount(joints, data),
+                             OutputFeatureCount(joints, data));
+}
+
 void CheckBenchOptions(const BenchOptions& options) {
   ModelConfig::Preset(options.preset, 1, 1);  // throws for an unknown preset
   if (options.batch < 1 || options.frames < 1 || options.joints < 1 || options.repeats < 1)
@@ -228,8 +240,7 @@ BenchResult RunBench(const BenchOptions& options) {
   CheckBenchOptions(options);
   BenchResult result;
   result.options = options;
-  result.config =
-      ModelConfig::Preset(options.preset, 18 * options.joints + 8, 9 * options.joints + 4);
+  result.config = BenchModelConfig(options.preset, options.joints);
   const ModelConfig& c = result.config;
   c.Validate();
   const int64_t batch = options.batch, frames = options.frames, rows = batch * frames;

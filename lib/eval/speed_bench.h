@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "lib/model/silk_model.h"
+#include "lib/windows/layout.h"
 
 namespace silk {
 
@@ -19,7 +20,7 @@ struct BenchOptions {
   std::string preset = "small";  // tiny, small or paper
   int batch = 64;
   int frames = 41;
-  int joints = 22;  // d_in = 18J + 8, d_out = 9J + 4 (as ../shared/bench/torch_reference.py)
+  int joints = 22;  // the widths: BenchModelConfig
   int repeats = 5;
   // The train section's dropout probability (lib/compute/dropout.h; 0 = none, the design's).
   double dropout = 0;
@@ -87,6 +88,14 @@ struct BenchResult {
   // Model FLOPs of one training step's GEMMs (forward 1x, backward 2x) and the rate achieved.
   double train_step_gemm_flops = 0;
 };
+
+// The feature layout of the shipped model (models/silk-small-lafan1.safetensors): root-space
+// poses, input velocities, zero-filled gaps and the known-mask columns.
+DataOptions ShippedDataOptions();
+// The model silk bench and silk tune time: `preset`'s sizes at the shipped model's widths for
+// `joints` joints, d_in = InputFeatureCount and d_out = OutputFeatureCount (lib/windows/layout.h)
+// of ShippedDataOptions: 411 and 202 for LaFAN1's 22. Throws silk::Error for an unknown preset.
+ModelConfig BenchModelConfig(const std::string& preset, int joints);
 
 // Every GEMM of one training step of `config` with `batch` windows of `frames` frames: the
 // Linear layers' forward (x W^T) and backward (dy W, dy^T x) products and the attention's, in
