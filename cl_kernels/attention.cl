@@ -241,8 +241,11 @@ __kernel void relpos_hidden_backward(__global const float* d_hidden, const int d
 }
 
 // d_slope (+)= sum over all (c,u) with pre <= 0 of d_hidden * pre; d_b2[u] (+)= sum_c d_table[c,u].
-// One work-group of RELPOS_GROUP items; fixed reduction tree (deterministic).
-#define RELPOS_GROUP 64
+// One work-group of RELPOS_GROUP items (prepended by lib/compute/attention.cpp); fixed reduction
+// tree (deterministic).
+#ifndef RELPOS_GROUP
+#error "RELPOS_GROUP must be defined"
+#endif
 __kernel __attribute__((reqd_work_group_size(RELPOS_GROUP, 1, 1))) void relpos_reduce_backward(
     __global const float* d_hidden, const int d_hidden_offset, __global const float* pre,
     const int pre_offset, __global const float* d_table, const int d_table_offset,

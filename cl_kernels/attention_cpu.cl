@@ -7,8 +7,11 @@
 // logits (T x (2T-1) per row) go through memory, and only the T x T relative terms the softmax
 // uses are computed.
 //
-// Specialised by prepended #defines: DH (d_head, a multiple of 16) and JV (float16 vectors per
-// row of keys: T <= 16 * JV).
+// Specialised by prepended #defines (lib/compute/attention.cpp): DH (d_head, a multiple of 16)
+// and JV (float16 vectors per row of keys: T <= 16 * JV).
+#if !defined(DH) || !defined(JV)
+#error "DH and JV must be defined"
+#endif
 
 #define KW (16 * JV)  // keys per row, padded
 #define EV (DH / 16)  // float16 vectors per head row

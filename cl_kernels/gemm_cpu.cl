@@ -8,11 +8,8 @@
 // vectors per row of a block); A_COLUMNS and A_PADDED, or A_LD (the loops over k of gemm_block).
 // Strides are in floats. See docs/runtime.md, "GEMM backends".
 
-#ifndef MR
-#define MR 12
-#endif
-#ifndef NV
-#define NV 2
+#if !defined(MR) || !defined(NV)
+#error "MR and NV must be defined (prepended by lib/compute/gemm_cpu.cpp)"
 #endif
 #define NR (16 * NV)
 

@@ -7,9 +7,10 @@
 // and its Adam moments at state_offset + starts[s] of `m` / `v`. decays[s] is 1 for tensors
 // that get weight decay (weight matrices), 0 otherwise.
 
-#define SUMSQ_GROUP 256
-#ifndef ADAMW_CHUNK  // elements per work-item of adamw_step, prepended by lib/compute/optimizer.cpp
-#error "ADAMW_CHUNK must be defined"
+// Prepended by lib/compute/optimizer.cpp: SUMSQ_GROUP, the work-group size of the sums of
+// squares, and ADAMW_CHUNK, the elements per work-item of adamw_step.
+#if !defined(SUMSQ_GROUP) || !defined(ADAMW_CHUNK)
+#error "SUMSQ_GROUP and ADAMW_CHUNK must be defined"
 #endif
 
 inline uint FindSegment(__global const uint* starts, const uint segments, const uint k) {

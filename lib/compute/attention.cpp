@@ -10,7 +10,10 @@ namespace silk {
 namespace {
 
 constexpr const char* kFile = "attention.cl";
-constexpr size_t kRelposGroup = 64;  // RELPOS_GROUP in attention.cl
+// relpos_reduce_backward's work-group size; attention.cl gets it as RELPOS_GROUP, through the
+// defines every program of that file is built with.
+constexpr size_t kRelposGroup = 64;
+const std::string kDefines = "#define RELPOS_GROUP " + std::to_string(kRelposGroup) + "\n";
 
 void Require(bool ok, const std::string& what) {
   if (!ok) throw Error("attention: " + what);
@@ -28,7 +31,7 @@ void FillZero(const cl::Runtime& rt, const Tensor& t) {
 // Copies between (batch*T, parts*d) rows and (parts, batch*heads, T, d_head) head blocks.
 void Permute(const cl::Runtime& rt, const char* kernel_name, const Tensor& src, const Tensor& dst,
              int batch, int length, int heads, int d_head, int parts) {
-  cl::Kernel k = rt.GetKernel(kFile, kernel_name);
+  cl::Kernel k = rt.GetKernel(kFile, kernel_name, kDefines);
   k.SetArgs(src.buffer, src.offset_arg(), dst.buffer, dst.offset_arg(), batch, length, heads,
             d_head, parts);
   // One work-item per (row, part, head) slice of d_head floats.
@@ -87,13 +90,13 @@ Tensor RelativePositionTable::Forward(Arena& arena, int length, Tensor* d_table)
   pre_ = arena.Alloc({n, d_head_});
   hidden_ = arena.Alloc({n, d_head_});
   Tensor table = arena.Alloc({n, d_head_});
-  cl::Kernel hidden = rt.GetKernel(kFile, "relpos_hidden_forward");
+  cl::Kernel hidden = rt.GetKernel(kFile, "relpos_hidden_forward", kDefines);
   hidden.SetArgs(w.l1_weight.buffer, w.l1_weight.offset_arg(), w.l1_bias.buffer,
                  w.l1_bias.offset_arg(), w.prelu_weight.buffer, w.prelu_weight.offset_arg(),
                  pre_.buffer, pre_.offset_arg(), hidden_.buffer, hidden_.offset_arg(), length,
                  d_head_);
   rt.Launch1D(hidden, static_cast<size_t>(n * d_head_));
-  cl::Kernel bias = rt.GetKernel(kFile, "broadcast_rows");
+  cl::Kernel bias = rt.GetKernel(kFile, "broadcast_rows", kDefines);
   bias.SetArgs(w.l2_bias.buffer, w.l2_bias.offset_arg(), table.buffer, table.offset_arg(),
                static_cast<int>(n), d_head_);
   rt.Launch1D(bias, static_cast<size_t>(n * d_head_));
@@ -115,13 +118,13 @@ void RelativePositionTable::Backward(Arena& arena, const Tensor& d_table, bool a
   Gemm(rt, Transpose::kNo, Transpose::kNo, 1.0f, d_table, w.l2_weight, 0.0f, d_hidden);
   Gemm(rt, Transpose::kYes, Transpose::kNo, 1.0f, d_table, hidden_, accumulate ? 1.0f : 0.0f,
        g.l2_weight);
-  cl::Kernel first = rt.GetKernel(kFile, "relpos_hidden_backward");
+  cl::Kernel first = rt.GetKernel(kFile, "relpos_hidden_backward", kDefines);
   first.SetArgs(d_hidden.buffer, d_hidden.offset_arg(), pre_.buffer, pre_.offset_arg(),
                 w.prelu_weight.buffer, w.prelu_weight.offset_arg(), g.l1_weight.buffer,
                 g.l1_weight.offset_arg(), g.l1_bias.buffer, g.l1_bias.offset_arg(), length_,
                 d_head_, accumulate ? 1 : 0);
   rt.Launch1D(first, static_cast<size_t>(d_head_));
-  cl::Kernel reduce = rt.GetKernel(kFile, "relpos_reduce_backward");
+  cl::Kernel reduce = rt.GetKernel(kFile, "relpos_reduce_backward", kDefines);
   reduce.SetArgs(d_hidden.buffer, d_hidden.offset_arg(), pre_.buffer, pre_.offset_arg(),
                  d_table.buffer, d_table.offset_arg(), g.prelu_weight.buffer,
                  g.prelu_weight.offset_arg(), g.l2_bias.buffer, g.l2_bias.offset_arg(), length_,
@@ -178,9 +181,9 @@ Tensor RelativeAttention::Forward(Arena& arena, const Tensor& qkv, const Tensor&
   Gemm(rt, Transpose::kNo, Transpose::kYes, 1.0f, q.Reshape({bh * length, d_head}), table, 0.0f,
        relative);
   const int rows = static_cast<int>(bh * length);
-  LaunchRowKernel(rt, row_layout_, kFile, "relative_softmax_forward", rows, length, probs_.buffer,
-                  probs_.offset_arg(), relative.buffer, relative.offset_arg(), rows, length,
-                  static_cast<float>(1.0 / std::sqrt(static_cast<double>(d_head))));
+  LaunchRowKernel(rt, row_layout_, kFile, kDefines, "relative_softmax_forward", rows, length,
+                  probs_.buffer, probs_.offset_arg(), relative.buffer, relative.offset_arg(), rows,
+                  length, static_cast<float>(1.0 / std::sqrt(static_cast<double>(d_head))));
   GemmBatched(rt, Transpose::kNo, Transpose::kNo, 1.0f, probs3, v, 0.0f, heads_out);
   Permute(rt, "heads_to_rows", heads_out, out, batch, length, num_heads_, d_head, 1);
   arena.Rewind(mark);
@@ -216,9 +219,9 @@ Tensor RelativeAttention::Backward(Arena& arena, const Tensor& d_out, const Tens
   GemmBatched(rt, Transpose::kYes, Transpose::kNo, 1.0f, probs3, d_heads_out, 0.0f, dv);
   const int rows = static_cast<int>(bh * length);
   // The group layout spreads a row's 2T - 1 relative columns over the group.
-  LaunchRowKernel(rt, row_layout_, kFile, "relative_softmax_backward", rows, 2 * length - 1,
-                  d_probs.buffer, d_probs.offset_arg(), probs_.buffer, probs_.offset_arg(),
-                  d_relative.buffer, d_relative.offset_arg(), rows, length,
+  LaunchRowKernel(rt, row_layout_, kFile, kDefines, "relative_softmax_backward", rows,
+                  2 * length - 1, d_probs.buffer, d_probs.offset_arg(), probs_.buffer,
+                  probs_.offset_arg(), d_relative.buffer, d_relative.offset_arg(), rows, length,
                   static_cast<float>(1.0 / std::sqrt(static_cast<double>(d_head))));
   // d_probs now holds d_logit (before the 1/sqrt(d_head) scale, which it includes).
   GemmBatched(rt, Transpose::kNo, Transpose::kNo, 1.0f, d_probs3, k, 0.0f, dq);

@@ -24,13 +24,13 @@ namespace {
 constexpr int kMr = 12;
 constexpr int kNv = 2;
 constexpr int kNr = 16 * kNv;
-const char kDefines[] = "#define MR 12\n#define NV 2\n";
+// MR and NV for gemm_cpu.cl, which has no defaults: these constants are their one definition.
+const std::string kDefines =
+    "#define MR " + std::to_string(kMr) + "\n#define NV " + std::to_string(kNv) + "\n";
 // The block kernel for an op(A) whose k steps are MR consecutive floats (see gemm_block): packed
 // (zero past row m), or transposed and read in place.
-const char kPackedADefines[] =
-    "#define MR 12\n#define NV 2\n#define A_COLUMNS 1\n#define A_PADDED 1\n";
-const char kColumnsADefines[] =
-    "#define MR 12\n#define NV 2\n#define A_COLUMNS 1\n#define A_PADDED 0\n";
+const std::string kPackedADefines = kDefines + "#define A_COLUMNS 1\n#define A_PADDED 1\n";
+const std::string kColumnsADefines = kDefines + "#define A_COLUMNS 1\n#define A_PADDED 0\n";
 // A row-major op(B) whose rows lie this many floats (4 KB) or more apart is packed too: read in
 // place, every k step would touch a new page and the same L1 sets. Measured on the small train
 // step: the second FFN layer's dW and dx (256 x 1024 x 2624, 2624 x 1024 x 256) went from 155 to
@@ -207,11 +207,11 @@ bool CpuGemm(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer* pack
 
   // A row-major A of many rows gets its leading dimension compiled in (one program per ld).
   const bool a_ld = !ta && m * batch >= kMinRowsForCompiledLd;
-  const std::string defines =
-      pack_a ? kPackedADefines
-      : ta   ? kColumnsADefines
-      : a_ld ? std::string(kDefines) + "#define A_LD " + std::to_string(call.oa.ld) + "\n"
-             : kDefines;
+  const std::string defines = pack_a ? kPackedADefines
+                              : ta   ? kColumnsADefines
+                              : a_ld
+                                  ? kDefines + "#define A_LD " + std::to_string(call.oa.ld) + "\n"
+                                  : kDefines;
   cl::Kernel kernel = rt.GetKernel("gemm_cpu.cl", "gemm_block", defines);
   // One launch over (panels, blocks, count): k steps k0 .. k0 + length - 1 of each operand; the
   // third dimension advances by the views' batch strides.

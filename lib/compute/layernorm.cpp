@@ -37,7 +37,7 @@ void LayerNormForward(const cl::Runtime& rt, const Tensor& x, const Tensor& gain
   CheckShapes(x, gain, mean, rstd, y, "LayerNormForward");
   RequireSameSize(gain, bias, "LayerNormForward (gain vs bias)");
   const int rows = static_cast<int>(x.rows()), cols = static_cast<int>(x.cols());
-  LaunchRowKernel(rt, layout, kFile, "layernorm_forward", rows, cols, x.buffer, x.offset_arg(),
+  LaunchRowKernel(rt, layout, kFile, "", "layernorm_forward", rows, cols, x.buffer, x.offset_arg(),
                   gain.buffer, gain.offset_arg(), bias.buffer, bias.offset_arg(), y.buffer,
                   y.offset_arg(), mean.buffer, mean.offset_arg(), rstd.buffer, rstd.offset_arg(),
                   rows, cols);
@@ -59,7 +59,7 @@ void BiasResidualLayerNormForward(const cl::Runtime& rt, const Tensor& h, const 
   // Without a residual, h itself stands in for the unused argument.
   const Tensor& res = residual ? *residual : h;
   const int rows = static_cast<int>(h.rows()), cols = static_cast<int>(h.cols());
-  LaunchRowKernel(rt, layout, kFile, "bias_residual_layernorm_forward", rows, cols, h.buffer,
+  LaunchRowKernel(rt, layout, kFile, "", "bias_residual_layernorm_forward", rows, cols, h.buffer,
                   h.offset_arg(), lin_bias.buffer, lin_bias.offset_arg(), res.buffer,
                   res.offset_arg(), static_cast<int>(residual != nullptr), gain.buffer,
                   gain.offset_arg(), bias.buffer, bias.offset_arg(), y.buffer, y.offset_arg(),
@@ -100,7 +100,7 @@ void LayerNormBackward(const cl::Runtime& rt, const Tensor& x, const Tensor& gai
     return;
   }
   if (dx) {
-    LaunchRowKernel(rt, layout, kFile, "layernorm_backward_input", rows, cols, x.buffer,
+    LaunchRowKernel(rt, layout, kFile, "", "layernorm_backward_input", rows, cols, x.buffer,
                     x.offset_arg(), gain.buffer, gain.offset_arg(), mean.buffer, mean.offset_arg(),
                     rstd.buffer, rstd.offset_arg(), dy.buffer, dy.offset_arg(), dx->buffer,
                     dx->offset_arg(), rows, cols, static_cast<int>(accumulate));

@@ -9,7 +9,7 @@ namespace silk {
 namespace {
 
 constexpr const char* kFile = "optimizer.cl";
-constexpr size_t kSumSquaresGroup = 256;  // SUMSQ_GROUP in optimizer.cl
+constexpr size_t kSumSquaresGroup = 256;  // optimizer.cl's SUMSQ_GROUP (passed as a #define)
 constexpr size_t kSumSquaresGroups = 64;  // work-groups per parameter group (fixed: deterministic)
 // Elements per work-item of adamw_step (one segment search per item instead of per element).
 // Elements per adamw_step item. CPU devices: one item per work-group, enough elements for its
@@ -52,7 +52,8 @@ AdamW::AdamW(const cl::Runtime& rt, std::vector<Parameter> parameters, AdamWOpti
     : rt_(&rt),
       options_(options),
       chunk_(rt.device().type == "CPU" ? kCpuAdamwChunk : kGpuAdamwChunk),
-      defines_("#define ADAMW_CHUNK " + std::to_string(chunk_) + "\n") {
+      defines_("#define SUMSQ_GROUP " + std::to_string(kSumSquaresGroup) +
+               "\n#define ADAMW_CHUNK " + std::to_string(chunk_) + "\n") {
   if (parameters.empty()) throw Error("AdamW: no parameters");
   struct Pending {
     cl::Buffer values, grads;

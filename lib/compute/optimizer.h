@@ -89,7 +89,7 @@ class AdamW {
   cl::Buffer partials_;  // kSumSquaresGroups per group
   cl::Buffer sum_squares_;
   size_t chunk_;         // elements per adamw_step item (by device type)
-  std::string defines_;  // the kernels' #defines (ADAMW_CHUNK)
+  std::string defines_;  // the kernels' #defines (SUMSQ_GROUP, ADAMW_CHUNK)
 };
 
 }  // namespace silk

@@ -30,20 +30,22 @@ const char* RowLayoutName(RowLayout layout);  // "auto", "item", "group"
 // smallest power of two >= cols, at most 256 and at most what the kernel and device allow.
 size_t RowGroupSize(const cl::Runtime& rt, const cl::Kernel& kernel, int cols);
 
-// Enqueues row kernel `name` of cl_kernels/`file` over `rows` rows of
-// `cols` floats in the layout ResolveRowLayout(rt, layout) picks: kernel `name` with one item per
-// row, or kernel `name`_group with one group of RowGroupSize items per row, whose last argument
-// is a __local scratch of 2 floats per item. `args` are the arguments before that scratch.
+// Enqueues row kernel `name` of cl_kernels/`file`, built with `defines` (cl::GetKernel; "" for
+// none), over `rows` rows of `cols` floats in the layout ResolveRowLayout(rt, layout) picks: kernel
+// `name` with one item per row, or kernel `name`_group with one group of RowGroupSize items per
+// row, whose last argument is a __local scratch of 2 floats per item. `args` are the arguments
+// before that scratch.
 template <typename... Args>
 void LaunchRowKernel(const cl::Runtime& rt, RowLayout layout, const char* file,
-                     const std::string& name, int rows, int cols, const Args&... args) {
+                     const std::string& defines, const std::string& name, int rows, int cols,
+                     const Args&... args) {
   if (ResolveRowLayout(rt, layout) == RowLayout::kGroupPerRow) {
-    cl::Kernel k = rt.GetKernel(file, name + "_group");
+    cl::Kernel k = rt.GetKernel(file, name + "_group", defines);
     const size_t local = RowGroupSize(rt, k, cols);
     k.SetArgs(args..., cl::LocalBytes{2 * local * sizeof(float)});
     rt.LaunchGroups(k, static_cast<size_t>(rows), local);
   } else {
-    cl::Kernel k = rt.GetKernel(file, name);
+    cl::Kernel k = rt.GetKernel(file, name, defines);
     k.SetArgs(args...);
     rt.Launch1D(k, static_cast<size_t>(rows));
   }
