@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "dataio/features.h"
 #include "dataio/ik.h"
 #include "lib/util/error.h"
 #include "lib/util/text.h"
@@ -34,9 +35,7 @@ std::vector<int> ParseFootJoints(const Skeleton& skeleton, const std::string& na
 Vec3 WorldJointPosition(const double* pose, int joints, int joint) {
   if (joint < 0 || joint >= joints) throw Error("joint " + std::to_string(joint) + " out of range");
   const double* p = pose + PosePositionOffset() + 3 * joint;
-  const double c = pose[2], s = pose[3];
-  // World = R_y(θ) p + (x, 0, z), R_y(θ) = [[c, 0, s], [0, 1, 0], [-s, 0, c]] (features.h).
-  return Vec3(pose[0] + c * p[0] + s * p[2], p[1], pose[1] - s * p[0] + c * p[2]);
+  return GroundFrame::OfPose(pose).ToWorld(Vec3(p[0], p[1], p[2]));
 }
 
 std::vector<char> DetectContacts(const std::vector<Vec3>& positions,
