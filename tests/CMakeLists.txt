@@ -145,6 +145,18 @@ set_tests_properties(Package.InstalledTreeIsRelocatable Package.DebianPackage PR
   RESOURCE_LOCK package
   TIMEOUT 600
   ENVIRONMENT "POCL_CACHE_DIR=${SILK_POCL_CACHE};SILK_DEVICE=")
+# scripts/bundle where Debian's clblast-utils is missing (SILK_BUNDLE_NO_TUNERS=1): a warning
+# per tuner and a bundle without them (tests/package/bundle.cmake). Not under the sanitizers:
+# the bundle is of release programs.
+if(NOT SILK_SANITIZE)
+  add_test(NAME Package.BundleWithoutTuners
+           COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${CMAKE_BINARY_DIR} -DSOURCE_DIR=${CMAKE_SOURCE_DIR}
+                   -P ${CMAKE_CURRENT_SOURCE_DIR}/package/bundle.cmake)
+  set_tests_properties(Package.BundleWithoutTuners PROPERTIES
+    LABELS package
+    RESOURCE_LOCK package
+    TIMEOUT 600)
+endif()
 # Under the sanitizers, cli_mpi_test's ranks run without leak detection (Open MPI's own leaks,
 # tests/test_environment.cpp). Also in release builds: the sanitizer run of the cli tier runs
 # the release test binaries against build-asan's silk (scripts/test-sanitize).
