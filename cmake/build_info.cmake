@@ -1,9 +1,12 @@
-# Writes OUT (a C++ file, from lib/util/build_info.cpp.in) with SILK_VERSION and the git
-# commit of SOURCE_DIR: the 12-digit hash, "-dirty" when tracked files differ from it, or
+# Writes OUT (a C++ file, from TEMPLATE, default SOURCE_DIR/lib/util/git_commit.cpp.in) with the
+# git commit of SOURCE_DIR: the 12-digit hash, "-dirty" when tracked files differ from it, or
 # "unknown" when SOURCE_DIR is not the top of a git checkout (a tarball, or a folder inside
 # someone else's repository). Run at configure time and before every build (the
-# silk_build_info target); OUT is rewritten only when its text changes, so an unchanged commit
-# rebuilds nothing. Usage: cmake -DSOURCE_DIR=.. -DOUT=.. -DSILK_VERSION=.. -P build_info.cmake
+# silk_build_info_check target of cmake/build_info_library.cmake); OUT is rewritten only when
+# its text changes. Usage: cmake -DSOURCE_DIR=.. -DOUT=.. [-DTEMPLATE=..] -P build_info.cmake
+if(NOT TEMPLATE)
+  set(TEMPLATE ${SOURCE_DIR}/lib/util/git_commit.cpp.in)
+endif()
 set(SILK_GIT_COMMIT unknown)
 find_program(SILK_GIT git)
 if(SILK_GIT)
@@ -31,4 +34,4 @@ if(SILK_GIT)
     endif()
   endif()
 endif()
-configure_file(${SOURCE_DIR}/lib/util/build_info.cpp.in ${OUT} @ONLY)
+configure_file(${TEMPLATE} ${OUT} @ONLY)

@@ -3,7 +3,9 @@
 #   bin/silk                               the executable
 #   include/silk/dataio/*.h, lib/*/*.h     the headers, under their paths in the repository, so
 #                                          #include "dataio/bvh.h" works as it does here
-#   lib/libsilk_*.a                        every library target of cmake/layers.cmake
+#   lib/libsilk_*.a                        every library target of cmake/layers.cmake, and
+#                                          libsilk_build_info.a (the git commit, which
+#                                          silk::util links)
 #   lib/cmake/silk/silkConfig.cmake ...    find_package(silk) -> silk::util, silk::dataio,
 #                                          silk::compute, ... (the same names as silk's own
 #                                          ALIAS targets), silkConfigVersion.cmake
@@ -13,7 +15,7 @@ set(SILK_LAYER_TARGETS "")
 foreach(layer IN LISTS SILK_LAYERS)
   list(APPEND SILK_LAYER_TARGETS silk_${layer})
 endforeach()
-install(TARGETS ${SILK_LAYER_TARGETS} EXPORT silkTargets
+install(TARGETS ${SILK_LAYER_TARGETS} silk_build_info EXPORT silkTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(TARGETS silk RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

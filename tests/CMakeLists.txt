@@ -105,8 +105,11 @@ file(MAKE_DIRECTORY ${CMAKE_BINARY_DIR}/test-tmp)
 # The layering check reads the table of cmake/layers.cmake (CMake's ';' as '|').
 string(REPLACE ";" "|" SILK_LAYER_TABLE_TEXT "${SILK_LAYER_TABLE}")
 target_compile_definitions(unit_layering_test PRIVATE SILK_LAYER_TABLE="${SILK_LAYER_TABLE_TEXT}")
-# The build-info test runs cmake/build_info.cmake on scratch trees.
-target_compile_definitions(unit_version_test PRIVATE SILK_CMAKE_COMMAND="${CMAKE_COMMAND}")
+# The build-info test runs cmake/build_info.cmake on scratch trees, and builds a scratch project
+# with cmake/build_info_library.cmake.
+target_compile_definitions(unit_version_test PRIVATE SILK_CMAKE_COMMAND="${CMAKE_COMMAND}"
+                           SILK_CMAKE_GENERATOR="${CMAKE_GENERATOR}"
+                           SILK_CXX_COMPILER="${CMAKE_CXX_COMPILER}")
 
 # The package tier: install this build into build/test-install, build tests/consumer against it
 # with find_package(silk) and run it (tests/consumer/check.cmake). Under SILK_SANITIZE the

@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <nlohmann/json.hpp>
+#include <regex>
 #include <string>
 
 #include "lib/model/model_file.h"
@@ -21,12 +22,14 @@ const std::string kTmp =
 Result Bash(const std::string& line) { return test::RunShell(line, kTmp + "stderr.txt"); }
 
 TEST(CliVersion, VersionPrintsTheVersionAndTheCommit) {
-  // The executable and this test are one build: the same generated build info.
-  const std::string expected = "silk " + SilkVersionString() + "\n";
+  // The version is this build's; the commit is that of silk's own last link, which may be older
+  // than this test program's (a commit relinks neither, docs/building.md "Version").
+  const std::regex expected("silk " + std::regex_replace(SilkVersion(), std::regex("[.]"), "[.]") +
+                            " [(]commit ([0-9a-f]{12}(-dirty)?|unknown)[)]\n");
   for (const char* flag : {"--version", "version"}) {
     const Result r = Bash(std::string("$SILK ") + flag);
     EXPECT_EQ(r.exit_code, 0) << flag << r.err;
-    EXPECT_EQ(r.out, expected) << flag;
+    EXPECT_TRUE(std::regex_match(r.out, expected)) << flag << ": " << r.out;
   }
 }
 

@@ -84,20 +84,18 @@ TEST(BuildInfo, AModelFileWithoutTheVersionStillLoads) {
 // recorded.
 std::string CommitRecordedFor(const fs::path& source) {
   fs::create_directories(source / "lib/util");
-  if (!fs::exists(source / "lib/util/build_info.cpp.in"))
-    fs::copy_file(fs::path(SILK_SOURCE_DIR) / "lib/util/build_info.cpp.in",
-                  source / "lib/util/build_info.cpp.in");
+  if (!fs::exists(source / "lib/util/git_commit.cpp.in"))
+    fs::copy_file(fs::path(SILK_SOURCE_DIR) / "lib/util/git_commit.cpp.in",
+                  source / "lib/util/git_commit.cpp.in");
   const fs::path out = source / "out.cpp";
   const std::string command = std::string("'") + SILK_CMAKE_COMMAND + "' -DSOURCE_DIR='" +
-                              source.string() + "' -DOUT='" + out.string() +
-                              "' -DSILK_VERSION=1.2.3 -P '" + SILK_SOURCE_DIR +
-                              "/cmake/build_info.cmake' >/dev/null 2>&1";
+                              source.string() + "' -DOUT='" + out.string() + "' -P '" +
+                              SILK_SOURCE_DIR + "/cmake/build_info.cmake' >/dev/null 2>&1";
   if (std::system(command.c_str()) != 0) return "(cmake failed)";
   std::smatch m;
   const std::string text = ReadWholeFile(out.string());
   if (!std::regex_search(text, m, std::regex(R"re(SilkGitCommit\(\) \{ return "([^"]*)")re")))
     return "(no commit in the generated file)";
-  if (text.find("return \"1.2.3\"") == std::string::npos) return "(no version)";
   return m[1];
 }
 
@@ -118,13 +116,108 @@ TEST(BuildInfo, ACheckoutWithEditedTrackedFilesIsDirty) {
   const fs::path repo = test::FreshTestDir("version_git");
   if (!Git(repo, "init -q")) GTEST_SKIP() << "git not available";
   CommitRecordedFor(repo);
-  ASSERT_TRUE(Git(repo, "add lib/util/build_info.cpp.in"));
+  ASSERT_TRUE(Git(repo, "add lib/util/git_commit.cpp.in"));
   ASSERT_TRUE(Git(repo, "commit -q -m first"));
   const std::string clean = CommitRecordedFor(repo);
   EXPECT_TRUE(std::regex_match(clean, std::regex("[0-9a-f]{12}"))) << clean;
   // An untracked file (out.cpp itself) does not make it dirty; an edit of a tracked one does.
-  std::ofstream(repo / "lib/util/build_info.cpp.in", std::ios::app) << "// edited\n";
+  std::ofstream(repo / "lib/util/git_commit.cpp.in", std::ios::app) << "// edited\n";
   EXPECT_EQ(CommitRecordedFor(repo), clean + "-dirty");
+}
+
+// A scratch project that links the commit as silk does (cmake/build_info_library.cmake): a
+// library `util` whose function returns SilkGitCommit(), and a program `app` that prints it.
+void WriteScratchProject(const fs::path& repo) {
+  fs::create_directories(repo / "lib/util");
+  fs::copy_file(fs::path(SILK_SOURCE_DIR) / "lib/util/git_commit.cpp.in",
+                repo / "lib/util/git_commit.cpp.in");
+  fs::copy_file(fs::path(SILK_SOURCE_DIR) / "lib/util/build_info.h", repo / "lib/util/build_info.h");
+  std::ofstream(repo / "CMakeLists.txt")
+      << "cmake_minimum_required(VERSION 3.25)\n"
+         "project(scratch LANGUAGES CXX)\n"
+         "include(" << SILK_SOURCE_DIR << "/cmake/build_info_library.cmake)\n"
+         "add_library(util STATIC util.cpp)\n"
+         "target_include_directories(util PUBLIC ${PROJECT_SOURCE_DIR})\n"
+         "silk_add_build_info_library(util_build_info util)\n"
+         "add_executable(app main.cpp)\n"
+         "target_link_libraries(app PRIVATE util)\n";
+  std::ofstream(repo / "util.cpp") << "#include \"lib/util/build_info.h\"\n"
+                                      "const char* Commit() { return silk::SilkGitCommit(); }\n";
+  std::ofstream(repo / "main.cpp") << "#include <cstdio>\n"
+                                      "const char* Commit();\n"
+                                      "int main() { std::printf(\"%s\", Commit()); }\n";
+  std::ofstream(repo / "notes.md") << "notes\n";
+}
+
+// COMMAND's own redirections apply inside the parentheses; the rest of its output is dropped.
+bool RunQuietly(const std::string& command) {
+  return std::system(("(" + command + ") >/dev/null 2>&1").c_str()) == 0;
+}
+
+// What `app` prints, or "(failed)".
+std::string AppCommit(const fs::path& build) {
+  const fs::path out = build / "app.out";
+  if (!RunQuietly("'" + (build / "app").string() + "' >'" + out.string() + "'")) return "(failed)";
+  return ReadWholeFile(out.string());
+}
+
+std::string Head(const fs::path& repo) {
+  const fs::path out = repo.parent_path() / "head.txt";
+  if (!RunQuietly("git -C '" + repo.string() + "' rev-parse --short=12 HEAD >'" + out.string() +
+                  "'"))
+    return "(failed)";
+  std::string head = ReadWholeFile(out.string());
+  while (!head.empty() && head.back() == '\n') head.pop_back();
+  return head;
+}
+
+// docs/building.md, "Version": a commit alone relinks no program (a test run is not disturbed),
+// a program linked for its own reasons takes the commit of that build, and removing it links it
+// again with the commit of now.
+TEST(BuildInfo, ACommitAloneRelinksNoProgramAndARelinkTakesTheCommitOfNow) {
+  const fs::path dir = test::FreshTestDir("version_relink");
+  const fs::path repo = dir / "src";
+  const fs::path build = dir / "build";
+  fs::create_directories(repo);
+  if (!Git(repo, "init -q")) GTEST_SKIP() << "git not available";
+  WriteScratchProject(repo);
+  ASSERT_TRUE(Git(repo, "add -A"));
+  ASSERT_TRUE(Git(repo, "commit -q -m first"));
+  const std::string cmake = std::string("'") + SILK_CMAKE_COMMAND + "'";
+  ASSERT_TRUE(RunQuietly(cmake + " -S '" + repo.string() + "' -B '" + build.string() +
+                         "' -G '" + SILK_CMAKE_GENERATOR + "' -DCMAKE_CXX_COMPILER='" +
+                         SILK_CXX_COMPILER + "'"));
+  const std::string rebuild = cmake + " --build '" + build.string() + "'";
+  ASSERT_TRUE(RunQuietly(rebuild));
+  const std::string first = Head(repo);
+  EXPECT_EQ(AppCommit(build), first);
+  const fs::path app = build / "app";
+  const auto linked = fs::last_write_time(app);
+
+  // A commit of a file no program is built from: the build info is regenerated, nothing relinked.
+  std::ofstream(repo / "notes.md", std::ios::app) << "more\n";
+  ASSERT_TRUE(Git(repo, "commit -q -a -m notes"));
+  ASSERT_TRUE(RunQuietly(rebuild));
+  EXPECT_EQ(fs::last_write_time(app), linked);
+  EXPECT_EQ(AppCommit(build), first);
+  const std::string second = Head(repo);
+  EXPECT_NE(ReadWholeFile((build / "util_build_info_dir/git_commit.cpp").string())
+                .find("\"" + second + "\""),
+            std::string::npos);
+
+  // An edit of the program's code relinks it, with the commit of that build.
+  std::ofstream(repo / "main.cpp", std::ios::app) << "// edited\n";
+  ASSERT_TRUE(RunQuietly(rebuild));
+  EXPECT_EQ(AppCommit(build), second + "-dirty");
+
+  // Committing that edit changes no code: the program still says what it was linked at, until
+  // it is removed and linked again.
+  ASSERT_TRUE(Git(repo, "commit -q -a -m edit"));
+  ASSERT_TRUE(RunQuietly(rebuild));
+  EXPECT_EQ(AppCommit(build), second + "-dirty");
+  fs::remove(app);
+  ASSERT_TRUE(RunQuietly(rebuild));
+  EXPECT_EQ(AppCommit(build), Head(repo));
 }
 
 }  // namespace

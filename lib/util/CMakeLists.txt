@@ -1,22 +1,18 @@
 # Errors, atomic files, text helpers, cache folders, SHA-256 and the build info: what every other
 # target uses.
 
-# The version and git commit (lib/util/build_info.h), checked before every build: a new
-# commit or a tracked edit rewrites the generated file (only then is it recompiled).
-set(SILK_BUILD_INFO_CPP ${CMAKE_CURRENT_BINARY_DIR}/build_info.cpp)
-set(SILK_BUILD_INFO_ARGS -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DOUT=${SILK_BUILD_INFO_CPP}
-                         -DSILK_VERSION=${PROJECT_VERSION})
-execute_process(COMMAND ${CMAKE_COMMAND} ${SILK_BUILD_INFO_ARGS}
-                        -P ${PROJECT_SOURCE_DIR}/cmake/build_info.cmake)
-add_custom_target(silk_build_info
-  COMMAND ${CMAKE_COMMAND} ${SILK_BUILD_INFO_ARGS} -P ${PROJECT_SOURCE_DIR}/cmake/build_info.cmake
-  BYPRODUCTS ${SILK_BUILD_INFO_CPP}
-  COMMENT "Checking the git commit for the build info"
-  VERBATIM)
-
 add_library(silk_util STATIC error.cpp atomic_file.cpp cache_folder.cpp text.cpp sha256.cpp
-                            ${SILK_BUILD_INFO_CPP})
-add_dependencies(silk_util silk_build_info)
+                             build_info.cpp)
+set_source_files_properties(build_info.cpp PROPERTIES
+                            COMPILE_DEFINITIONS SILK_VERSION_TEXT="${PROJECT_VERSION}")
 target_include_directories(silk_util PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
                                             $<INSTALL_INTERFACE:${SILK_INSTALL_INCLUDEDIR}>)
 silk_link_layer(util)
+
+# The git commit (SilkGitCommit()): silk_build_info, linked into every program of this build
+# without being an input of its link, so that a commit relinks neither silk nor a test program
+# (cmake/build_info_library.cmake). Installed as libsilk_build_info.a, which silk::util links.
+include(${PROJECT_SOURCE_DIR}/cmake/build_info_library.cmake)
+silk_add_build_info_library(silk_build_info silk_util)
+set_target_properties(silk_build_info PROPERTIES EXPORT_NAME build_info)
+target_link_libraries(silk_util INTERFACE $<INSTALL_INTERFACE:silk::build_info>)
