@@ -161,8 +161,8 @@ bool Skeleton::operator==(const Skeleton& other) const {
 
 std::string JointTreeDifference(const Skeleton& a, const Skeleton& b) {
   if (a.joint_count() != b.joint_count()) {
-    return std::to_string(b.joint_count()) + " joints instead of " +
-           std::to_string(a.joint_count());
+    return std::to_string(b.joint_count()) + (b.joint_count() == 1 ? " joint" : " joints") +
+           " instead of " + std::to_string(a.joint_count());
   }
   for (int j = 0; j < a.joint_count(); ++j) {
     if (a.joints[j].name != b.joints[j].name) {
@@ -179,5 +179,12 @@ std::string JointTreeDifference(const Skeleton& a, const Skeleton& b) {
 }
 
 bool SameJointTree(const Skeleton& a, const Skeleton& b) { return JointTreeDifference(a, b).empty(); }
+
+std::string SkeletonMismatch(const std::string& what, const Skeleton& skeleton,
+                             const std::string& other, const Skeleton& expected) {
+  const std::string difference = JointTreeDifference(expected, skeleton);
+  if (difference.empty()) return "";
+  return what + ": another skeleton than " + other + ": " + difference;
+}
 
 }  // namespace silk

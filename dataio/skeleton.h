@@ -49,6 +49,12 @@ struct Skeleton {
 // the first difference of `b` from `a` ("joint 3 is 'X' instead of 'Y'", ...).
 bool SameJointTree(const Skeleton& a, const Skeleton& b);
 std::string JointTreeDifference(const Skeleton& a, const Skeleton& b);
+// The one-line message of every "another skeleton" error, "" when `skeleton` has the joint tree
+// of `expected`: "<what>: another skeleton than <other>: <JointTreeDifference(expected,
+// skeleton)>", e.g. "walk.bvh: another skeleton than the model's: joint 3 is 'Spine' instead of
+// 'Spine1'".
+std::string SkeletonMismatch(const std::string& what, const Skeleton& skeleton,
+                             const std::string& other, const Skeleton& expected);
 
 // A BVH clip: skeleton plus the raw channel values (degrees and file units), frame-major.
 struct Motion {

@@ -426,6 +426,22 @@ TEST(Evaluate, PerfectAndSignFlippedPredictionsScoreZero) {
   EXPECT_THROW(EvaluateMethod(benchmark, wrong_size, 3), Error);
 }
 
+// The statistics are of one joint tree: a clip of another one is refused, naming both files.
+TEST(Stats, AClipOfAnotherSkeletonIsRefused) {
+  std::vector<std::vector<double>> frames(30, std::vector<double>(9, 0.0));
+  const BenchmarkClip first = BenchmarkClipOfMotion(TwoJointMotion(frames), "a_subject1.bvh");
+  Motion renamed = TwoJointMotion(frames);
+  renamed.skeleton.joints[1].name = "Spine1";
+  const BenchmarkClip other = BenchmarkClipOfMotion(renamed, "b_subject1.bvh");
+  try {
+    ComputeBenchmarkStats({&first, &other}, 12, 5, ForwardAxis{}, 9);
+    ADD_FAILURE() << "no error";
+  } catch (const Error& e) {
+    EXPECT_STREQ(e.what(), "b_subject1.bvh: another skeleton than a_subject1.bvh: joint 1 is "
+                           "'Spine1' instead of 'Spine'");
+  }
+}
+
 TEST(Stats, ToyStatisticsAreCentredPerWindow) {
   std::vector<std::vector<double>> frames;
   for (int f = 0; f < 30; ++f) {

@@ -406,19 +406,28 @@ TEST(CheckCompatible, NamesTheFirstDifference) {
   json three = TwoJointSkeleton();
   three["joints"].push_back({{"name", "Toe"}, {"parent", 1}});
   EXPECT_EQ(message(three, meta.feature_layout),
-            "model is for a 2-joint skeleton 'Hips...' but the input has 3 joints");
+            "the input: another skeleton than the model's: 3 joints instead of 2");
 
   json renamed = TwoJointSkeleton();
   renamed["joints"][1]["name"] = "Foot_L";
   EXPECT_EQ(message(renamed, meta.feature_layout),
-            "model and input skeletons differ: joint 1 is 'LeftFoot' in the model but 'Foot_L' "
-            "in the input");
+            "the input: another skeleton than the model's: joint 1 is 'Foot_L' instead of "
+            "'LeftFoot'");
 
   json reparented = TwoJointSkeleton();
   reparented["joints"][1]["parent"] = -1;
   EXPECT_EQ(message(reparented, meta.feature_layout),
-            "model and input skeletons differ: joint 1 'LeftFoot' has parent 0 in the model but "
-            "-1 in the input");
+            "the input: another skeleton than the model's: joint 1 'LeftFoot' has parent -1 "
+            "instead of 0");
+
+  // The caller names both sides.
+  try {
+    CheckCompatible(meta, renamed, meta.feature_layout, "b.safetensors", "a.safetensors");
+    ADD_FAILURE() << "no error";
+  } catch (const Error& e) {
+    EXPECT_STREQ(e.what(), "b.safetensors: another skeleton than a.safetensors: joint 1 is "
+                           "'Foot_L' instead of 'LeftFoot'");
+  }
 
   // Bone lengths differ between actors: not a reason to refuse.
   json longer = TwoJointSkeleton();
@@ -428,13 +437,13 @@ TEST(CheckCompatible, NamesTheFirstDifference) {
   json layout = meta.feature_layout;
   layout["forward_axis"] = 0;
   EXPECT_EQ(message(meta.skeleton, layout),
-            "model and input feature layouts differ: 'forward_axis' is 2 in the model but 0 in "
-            "the input");
+            "the input: another feature layout than the model's: 'forward_axis' is 0 instead of "
+            "2");
   layout = meta.feature_layout;
   layout.erase("velocity");
   EXPECT_EQ(message(meta.skeleton, layout),
-            "model and input feature layouts differ: 'velocity' is \"input\" in the model but "
-            "absent in the input");
+            "the input: another feature layout than the model's: 'velocity' is absent instead of "
+            "\"input\"");
 }
 
 }  // namespace

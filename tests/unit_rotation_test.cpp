@@ -246,6 +246,31 @@ TEST(Skeleton, Helpers) {
   EXPECT_FALSE(other == s);
 }
 
+// Names and parents make the joint tree; offsets and channels may differ between actors.
+TEST(Skeleton, JointTreeDifferenceAndTheMismatchMessage) {
+  const Skeleton s = TwoJointMotion().skeleton;
+  Skeleton other = s;
+  other.joints[1].offset.x() += 3;
+  other.joints[1].channels.pop_back();
+  EXPECT_TRUE(SameJointTree(s, other));
+  EXPECT_EQ(JointTreeDifference(s, other), "");
+  EXPECT_EQ(SkeletonMismatch("b.bvh", other, "a.bvh", s), "");
+
+  other.joints[1].name = "Kid";
+  EXPECT_FALSE(SameJointTree(s, other));
+  EXPECT_EQ(JointTreeDifference(s, other), "joint 1 is 'Kid' instead of 'Child'");
+  EXPECT_EQ(SkeletonMismatch("b.bvh", other, "a.bvh", s),
+            "b.bvh: another skeleton than a.bvh: joint 1 is 'Kid' instead of 'Child'");
+  other = s;
+  other.joints[1].parent = -1;
+  EXPECT_EQ(SkeletonMismatch("b.bvh", other, "the model's", s),
+            "b.bvh: another skeleton than the model's: joint 1 'Child' has parent -1 instead of 0");
+  other = s;
+  other.joints.pop_back();
+  EXPECT_EQ(SkeletonMismatch("b.bvh", other, "a.bvh", s),
+            "b.bvh: another skeleton than a.bvh: 1 joint instead of 2");
+}
+
 TEST(ForwardKinematics, TwoJoints) {
   const Motion motion = TwoJointMotion();
   const LocalPose local = LocalPoseOf(motion, 0);

@@ -28,10 +28,6 @@ void CheckSingleRoot(const Skeleton& skeleton, const std::string& path) {
   }
 }
 
-bool SameHierarchy(const BenchmarkSkeleton& a, const BenchmarkSkeleton& b) {
-  return a.parents == b.parents;
-}
-
 }  // namespace
 
 void LocalClip::Resize(int frames, int joints) {
@@ -242,10 +238,14 @@ void BenchmarkStatsAccumulator::Add(const BenchmarkClip& clip) {
   for (int start : WindowStarts(clip.local.frame_count, window_, offset_)) {
     if (stats_.window_count == 0) {
       stats_.skeleton = clip.fk_skeleton;
+      first_skeleton_ = clip.skeleton;
+      first_path_ = clip.path;
       sum_.assign(3 * stats_.skeleton.joint_count(), 0.0);
       sum_sq_ = sum_;
-    } else if (!SameHierarchy(stats_.skeleton, clip.fk_skeleton)) {
-      throw Error(clip.path + ": its skeleton differs from the first training file's");
+    } else {
+      const std::string mismatch =
+          SkeletonMismatch(clip.path, clip.skeleton, first_path_, first_skeleton_);
+      if (!mismatch.empty()) throw Error(mismatch);
     }
     const BenchmarkWindow w = CutWindow(clip, start, window_, forward_, facing_frame_);
     const GlobalClip global = ForwardKinematics(stats_.skeleton, w.local, 0, window_);
@@ -332,8 +332,18 @@ Benchmark LoadBenchmark(const BenchmarkOptions& options) {
   // Train files only feed the running sums, so each is dropped after use.
   benchmark.forward = options.forward;
   std::optional<BenchmarkStatsAccumulator> accumulator;
+  // Every file, train or test, has the joint tree of the first training file.
+  const std::string& first_train = benchmark.train_files.front();
+  Skeleton first_train_skeleton;
   for (const std::string& path : benchmark.train_files) {
     const Motion motion = ReadBvhFile(path);
+    if (path == first_train) {
+      first_train_skeleton = motion.skeleton;
+    } else {
+      const std::string mismatch =
+          SkeletonMismatch(path, motion.skeleton, first_train, first_train_skeleton);
+      if (!mismatch.empty()) throw Error(mismatch);
+    }
     if (!accumulator) {
       if (options.detect_forward) {
         const FeatureRig rig = DetectFeatureRig(motion);
@@ -352,9 +362,9 @@ Benchmark LoadBenchmark(const BenchmarkOptions& options) {
   benchmark.stats = accumulator->Finish();
   for (const std::string& path : benchmark.test_files) {
     const BenchmarkClip clip = LoadBenchmarkClip(path);
-    if (!SameHierarchy(clip.fk_skeleton, benchmark.stats.skeleton)) {
-      throw Error(path + ": its skeleton differs from the training files'");
-    }
+    const std::string mismatch =
+        SkeletonMismatch(path, clip.skeleton, first_train, first_train_skeleton);
+    if (!mismatch.empty()) throw Error(mismatch);
     if (benchmark.feet.empty()) benchmark.feet = FindFootJoints(clip.skeleton);
     for (int start :
          WindowStarts(clip.local.frame_count, options.test_window, options.test_offset)) {

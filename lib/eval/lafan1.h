@@ -140,6 +140,8 @@ class BenchmarkStatsAccumulator {
   int window_, offset_, facing_frame_;
   ForwardAxis forward_;
   BenchmarkStats stats_;
+  Skeleton first_skeleton_;  // the joint tree every clip must have (that of the first window's)
+  std::string first_path_;
   std::vector<double> sum_, sum_sq_;
 };
 

@@ -26,11 +26,7 @@ void CheckSameRun(const ModelFile& first, const std::string& first_name, const M
       throw Error(name + ": " + size + " " + std::to_string(value) + ", " + first_name + " has " +
                   std::to_string(sizes[i - 1]));
   });
-  try {
-    CheckCompatible(first.meta, model.meta.skeleton, model.meta.feature_layout);
-  } catch (const Error& e) {
-    throw Error(name + " against " + first_name + ": " + e.what());
-  }
+  CheckCompatible(first.meta, model.meta.skeleton, model.meta.feature_layout, name, first_name);
   if (first.tensors.size() != model.tensors.size())
     throw Error(name + ": " + std::to_string(model.tensors.size()) + " tensors, " + first_name +
                 " has " + std::to_string(first.tensors.size()));

@@ -7,6 +7,7 @@
 #include <cstring>
 #include <tuple>
 
+#include "dataio/skeleton.h"
 #include "lib/util/atomic_file.h"
 #include "lib/util/build_info.h"
 #include "lib/util/error.h"
@@ -419,40 +420,36 @@ ModelFile ParseModelFile(const std::string& bytes, const std::string& path) {
   return model;
 }
 
+namespace {
+
+// The joint tree of a skeleton's JSON (lib/windows/layout.h SkeletonJson): names ("?" where
+// absent) and parents (-2 where not an integer), all CheckCompatible compares.
+Skeleton JointTreeOfJson(const json& skeleton) {
+  Skeleton tree;
+  if (!skeleton.is_object() || !skeleton.contains("joints") || !skeleton["joints"].is_array())
+    return tree;
+  for (const json& entry : skeleton["joints"]) {
+    Joint joint;
+    joint.name = entry.is_object() && entry.contains("name") && entry["name"].is_string()
+                     ? entry["name"].get<std::string>()
+                     : std::string("?");
+    joint.parent = entry.is_object() && entry.contains("parent") &&
+                           entry["parent"].is_number_integer()
+                       ? entry["parent"].get<int>()
+                       : -2;
+    tree.joints.push_back(joint);
+  }
+  return tree;
+}
+
+}  // namespace
+
 void CheckCompatible(const ModelMetadata& meta, const nlohmann::json& skeleton,
-                     const nlohmann::json& feature_layout) {
-  auto joints_of = [](const json& s) {
-    return s.is_object() && s.contains("joints") && s["joints"].is_array() ? s["joints"]
-                                                                           : json::array();
-  };
-  auto name_of = [](const json& joint) {
-    return joint.is_object() && joint.contains("name") && joint["name"].is_string()
-               ? joint["name"].get<std::string>()
-               : std::string("?");
-  };
-  auto parent_of = [](const json& joint) {
-    return joint.is_object() && joint.contains("parent") ? joint["parent"] : json();
-  };
-  json model_joints = joints_of(meta.skeleton);
-  json input_joints = joints_of(skeleton);
-  if (model_joints.size() != input_joints.size()) {
-    std::string first = model_joints.empty() ? "" : " '" + name_of(model_joints[0]) + "...'";
-    throw Error("model is for a " + std::to_string(model_joints.size()) + "-joint skeleton" +
-                first + " but the input has " + std::to_string(input_joints.size()) + " joints");
-  }
-  for (size_t j = 0; j < model_joints.size(); ++j) {
-    std::string model_name = name_of(model_joints[j]);
-    std::string input_name = name_of(input_joints[j]);
-    if (model_name != input_name) {
-      throw Error("model and input skeletons differ: joint " + std::to_string(j) + " is '" +
-                  model_name + "' in the model but '" + input_name + "' in the input");
-    }
-    if (parent_of(model_joints[j]) != parent_of(input_joints[j])) {
-      throw Error("model and input skeletons differ: joint " + std::to_string(j) + " '" +
-                  model_name + "' has parent " + Describe(parent_of(model_joints[j])) +
-                  " in the model but " + Describe(parent_of(input_joints[j])) + " in the input");
-    }
-  }
+                     const nlohmann::json& feature_layout, const std::string& what,
+                     const std::string& other) {
+  const std::string mismatch =
+      SkeletonMismatch(what, JointTreeOfJson(skeleton), other, JointTreeOfJson(meta.skeleton));
+  if (!mismatch.empty()) throw Error(mismatch);
   json model_layout = meta.feature_layout.is_object() ? meta.feature_layout : json::object();
   json input_layout = feature_layout.is_object() ? feature_layout : json::object();
   json keys = json::object();  // sorted union of both key sets
@@ -463,9 +460,8 @@ void CheckCompatible(const ModelMetadata& meta, const nlohmann::json& skeleton,
     json model_value = model_layout.contains(key) ? model_layout[key] : json();
     json input_value = input_layout.contains(key) ? input_layout[key] : json();
     if (model_value != input_value) {
-      throw Error("model and input feature layouts differ: '" + key + "' is " +
-                  Describe(model_value) + " in the model but " + Describe(input_value) +
-                  " in the input");
+      throw Error(what + ": another feature layout than " + other + ": '" + key + "' is " +
+                  Describe(input_value) + " instead of " + Describe(model_value));
     }
   }
 }

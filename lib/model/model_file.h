@@ -100,9 +100,13 @@ ModelFile ParseModelFile(const std::string& bytes, const std::string& path);
 
 // Throws silk::Error naming the first difference if a model made for `meta.skeleton` /
 // `meta.feature_layout` cannot be used with data of `skeleton` / `feature_layout`: joint
-// count, then per joint name and parent, then each feature layout key.
+// count, then per joint name and parent (dataio/skeleton.h SkeletonMismatch: "<what>: another
+// skeleton than <other>: joint 1 is 'Foot_L' instead of 'LeftFoot'"), then each feature layout
+// key ("<what>: another feature layout than <other>: 'forward_axis' is "+X" instead of
+// "+Z""). `what` names the data, `other` the model ("the model's", or a file name).
 void CheckCompatible(const ModelMetadata& meta, const nlohmann::json& skeleton,
-                     const nlohmann::json& feature_layout);
+                     const nlohmann::json& feature_layout, const std::string& what = "the input",
+                     const std::string& other = "the model's");
 
 // ---- Resume file: format "silk-resume" (optimiser state for `silk train --resume`) ----
 

@@ -213,11 +213,9 @@ TrainingCorpus LoadTakes(const std::vector<std::string>& bvh_files, const std::s
       first_frame_time = clip.header.frame_time;
     } else {
       const std::string& first = corpus.takes.front().path;
-      std::string difference = JointTreeDifference(corpus.skeleton, clip.header.skeleton);
-      if (!difference.empty()) {
-        throw Error(path + " has a different skeleton than " + first + " (" + difference +
-                    "): train on one skeleton at a time");
-      }
+      const std::string mismatch =
+          SkeletonMismatch(path, clip.header.skeleton, first, corpus.skeleton);
+      if (!mismatch.empty()) throw Error(mismatch);
       const FeatureRig& rig = clip.header.rig;
       if (rig.pelvis != corpus.rig.pelvis || rig.forward != corpus.rig.forward) {
         throw Error(path + ": pelvis '" + clip.header.skeleton.joints[rig.pelvis].name +

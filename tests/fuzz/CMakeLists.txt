@@ -8,7 +8,7 @@ add_link_options(-fsanitize=address,undefined)
 add_library(silk_fuzz_model_file STATIC ${CMAKE_SOURCE_DIR}/lib/model/model_file.cpp
                                         ${CMAKE_SOURCE_DIR}/lib/model/model_config.cpp)
 target_include_directories(silk_fuzz_model_file PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(silk_fuzz_model_file PUBLIC silk_util nlohmann_json::nlohmann_json)
+target_link_libraries(silk_fuzz_model_file PUBLIC silk_dataio silk_util nlohmann_json::nlohmann_json)
 
 foreach(target bvh feature_stream model_file resume_file options)
   add_executable(fuzz_${target} fuzz_${target}.cpp)
