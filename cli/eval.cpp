@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "cli/command.h"
+#include "cli/options.h"
 #include "dataio/bvh.h"
 #include "dataio/ik.h"
 #include "dataio/mirror.h"
@@ -56,12 +57,14 @@ std::vector<int> ParseLengths(const std::string& text, int max_length) {
 std::vector<Method> ModelMethods(const std::string& model_path, const Benchmark& benchmark,
                                  const std::string& ik_mode, const std::string& device,
                                  const EvalCondition& condition, bool foot_lock,
-                                 const FillMethod& fill_method, bool* averaged) {
+                                 const FillMethod& fill_method, bool* averaged,
+                                 bool* blended) {
   const Motion first = ReadBvhFile(benchmark.test_files.at(0));
   auto model = std::make_shared<Inbetweener>(model_path, device);
   *averaged = MirrorMapFor(fill_method.mirror_average, first.skeleton, model->rig(),
                            "--mirror-average")
                   .has_value();
+  *blended = *blended || (fill_method.interpolation_blend && !model->interpolation_blend().empty());
   std::string name = model_path.substr(model_path.find_last_of('/') + 1);
   const IkMode ik = ParseIkMode(ik_mode);
   std::vector<Method> methods{ModelBenchmarkMethod(model, fill_method, first.skeleton,
@@ -119,7 +122,8 @@ void PrintTable(const Benchmark& benchmark, const BenchmarkOptions& options,
 
 void PrintJson(const Benchmark& benchmark, const BenchmarkOptions& options,
                const std::vector<int>& lengths, const std::vector<MethodScores>& scores,
-               const EvalCondition& condition, bool end_correction, bool mirror_average) {
+               const EvalCondition& condition, bool end_correction, bool mirror_average,
+               bool interpolation_blend) {
   nlohmann::ordered_json out;
   out["protocol"] = "lafan1";
   out["data"] = options.folders;
@@ -138,6 +142,7 @@ void PrintJson(const Benchmark& benchmark, const BenchmarkOptions& options,
   out["root"] = condition.root_keep ? "keep" : "none";
   out["end_correction"] = end_correction;
   out["mirror_average"] = mirror_average;
+  out["interpolation_blend"] = interpolation_blend;
   std::vector<std::string> feet;
   const Skeleton skeleton = ReadBvhFile(benchmark.test_files.at(0)).skeleton;
   for (int foot : benchmark.feet) feet.push_back(skeleton.joints[foot].name);
@@ -234,9 +239,9 @@ void PrintOtherRig(const OtherRigEval& eval, const OtherRigEvalOptions& options,
 int Run(const Args& args) {
   po::options_description options("Options");
   std::vector<std::string> folders, models;
-  std::string train, test, lengths_text, forward_text, ik_mode, device,
+  std::string train, test, lengths_text, forward_text, ik_mode,
       keys = "none", root = "none", foot_lock = "off", end_correction = "on",
-      mirror_average = "auto";
+      mirror_average = "auto", blend = "on";
   options.add_options()(
       "data", po::value(&folders)->multitoken()->composing()->required(),
       "folder(s) with LaFAN1-style BVH files named <theme><take>_subject<N>[_...].bvh (required)")(
@@ -252,7 +257,6 @@ int Run(const Args& args) {
       "trained model file(s) to evaluate as well")(
       "ik", po::value(&ik_mode)->default_value("legs"),
       "IK on model predictions before scoring: none | legs | limbs")(
-      "device", po::value(&device), "OpenCL device for --model (substring of its name)")(
       "keys", po::value(&keys)->default_value(keys),
       "none | mid: every method is also given the frame at the gap's middle")(
       "root", po::value(&root)->default_value(root),
@@ -266,9 +270,13 @@ int Run(const Args& args) {
       "mirror-average", po::value(&mirror_average)->default_value(mirror_average),
       "auto | on | off: each --model also fills every gap mirrored left/right and averages "
       "the two fills, as silk fill does (auto: when the rig is left/right symmetric)")(
+      "interpolation-blend", po::value(&blend)->default_value(blend),
+      "on | off: each --model's blend towards interpolation for short gaps, when its file has "
+      "one (silk blend), as silk fill does (on), or the model alone (off)")(
       "joint-map", po::value<std::string>()->default_value("auto"),
       "clips of another rig than --model's: auto (by joint names, else the hierarchy) or a map "
       "file for all of them (docs/retargeting.md)");
+  AddDeviceOption(options);
   AddGemmOption(options);
   po::variables_map vm;
   if (!ParseOrHelp(args, "eval", "--data DIR [DIR ...] [options]",
@@ -279,6 +287,8 @@ int Run(const Args& args) {
                    options, po::positional_options_description(), vm)) {
     return 0;
   }
+  const std::string device = DeviceOption(vm);
+
   BenchmarkOptions benchmark_options;
   benchmark_options.folders = folders;
   benchmark_options.train_subjects = ParseSubjectList(train);
@@ -295,6 +305,7 @@ int Run(const Args& args) {
   CheckChoice("foot-lock", foot_lock, {"off", "auto"});
   if (foot_lock == "auto" && models.empty()) throw Error("--foot-lock auto needs a --model");
   CheckChoice("end-correction", end_correction, {"on", "off"});
+  CheckChoice("interpolation-blend", blend, {"on", "off"});
   const MirrorMode mirror_mode = ParseMirrorMode(mirror_average, "--mirror-average");
   EvalCondition condition;
   condition.key_mid = keys == "mid";
@@ -318,6 +329,7 @@ int Run(const Args& args) {
       fill_method.model = model.get();
       fill_method.end_correction = end_correction == "on";
       fill_method.mirror_average = mirror_mode;
+      fill_method.interpolation_blend = blend == "on";
       OtherRigEvalOptions rig_options;
       rig_options.lengths = ParseLengths(lengths_text, rig_options.window - kContextFrames - 1);
       rig_options.foot_lock = foot_lock == "auto";
@@ -352,9 +364,11 @@ int Run(const Args& args) {
   FillMethod fill_method;
   fill_method.end_correction = end_correction == "on";
   fill_method.mirror_average = mirror_mode;
+  fill_method.interpolation_blend = blend == "on";
+  bool blended = false;  // a model's interpolation blend is used
   for (const std::string& model : models)
     for (Method& m : ModelMethods(model, benchmark, ik_mode, device, condition, foot_lock == "auto",
-                                  fill_method, &averaged))
+                                  fill_method, &averaged, &blended))
       methods.push_back(std::move(m));
   const double load_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -374,7 +388,7 @@ int Run(const Args& args) {
   }
   if (vm.count("json")) {
     PrintJson(benchmark, benchmark_options, lengths, scores, condition, end_correction == "on",
-              averaged);
+              averaged, blended);
   } else {
     const std::string model_output =
         models.empty()
@@ -383,7 +397,10 @@ int Run(const Args& args) {
                                         "(--end-correction off: the raw output)"
                                       : "raw (--end-correction off)") +
                   std::string(averaged ? "; mirror average (--mirror-average off: one fill)"
-                                       : "; one fill (no mirror average)");
+                                       : "; one fill (no mirror average)") +
+                  std::string(blended ? "; interpolation blend for short gaps "
+                                        "(--interpolation-blend off: the model alone)"
+                                      : "");
     PrintTable(benchmark, benchmark_options, lengths, scores, conditions, model_output);
   }
   return 0;

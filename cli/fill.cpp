@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "cli/command.h"
+#include "cli/options.h"
 #include "dataio/bvh.h"
 #include "dataio/feature_stream.h"
 #include "dataio/features.h"
@@ -74,9 +75,6 @@ int Run(const Args& args) {
       "model", po::value<std::string>(),
       "trained model file (default: $SILK_MODEL, else the shipped model, " SILK_MODEL_FROM_BIN
       " from silk's folder)")(
-      "device", po::value<std::string>(), "OpenCL device for the model (substring of its name)")(
-      "output,o", po::value<std::string>()->default_value("-"),
-      "file to write, - for stdout; a .bvh suffix writes BVH, any other a feature stream")(
       "output-format", po::value<std::string>(),
       "bvh or feat (default: from -o's suffix; for stdout the input's format)")(
       "ik", po::value<std::string>()->default_value("legs"),
@@ -104,11 +102,18 @@ int Run(const Args& args) {
                 "auto | on | off: also fill every gap mirrored left/right and average the two "
                 "fills (twice the model's work; auto: when the rig is left/right symmetric; a "
                 "gap with --root is filled once)")(
+      "interpolation-blend", po::value<std::string>()->default_value("on"),
+      "on: the model file's blend towards interpolation for short gaps without keys or a root "
+      "path, when it has one (silk blend); off: the model's own output")(
       "joint-map", po::value<std::string>()->default_value("auto"),
       "for a clip whose skeleton is not the model's: auto (found by joint names, else the "
       "hierarchy) or a file of 'rig_joint slot' lines (docs/retargeting.md)");
   po::positional_options_description positional;
   positional.add("input", 1);
+  AddOutputOption(options,
+                  "file to write (default -: stdout); a .bvh suffix writes BVH, any other a "
+                  "feature stream");
+  AddDeviceOption(options);
   AddGemmOption(options);
   po::variables_map vm;
   if (!ParseOrHelp(args, "fill",
@@ -124,7 +129,7 @@ int Run(const Args& args) {
   }
   if (!vm.count("gap")) throw Error("no gap given: pass --gap A:B (frames A+1..B-1 are generated)");
   const std::string input = vm["input"].as<std::string>();
-  const std::string output = vm["output"].as<std::string>();
+  const std::string output = OutputOption(vm, "-");
   FillRequest request;
   request.clip_name = input == "-" ? "<stdin>" : input;
   for (const std::string& text : vm["gap"].as<std::vector<std::string>>())
@@ -151,6 +156,9 @@ int Run(const Args& args) {
   const std::string end_correction = vm["end-correction"].as<std::string>();
   CheckChoice("end-correction", end_correction, {"on", "off"});
   method.end_correction = end_correction == "on";
+  const std::string blend = vm["interpolation-blend"].as<std::string>();
+  CheckChoice("interpolation-blend", blend, {"on", "off"});
+  method.interpolation_blend = blend == "on";
   method.mirror_average = ParseMirrorMode(vm["mirror-average"].as<std::string>(), "--mirror-average");
   const bool interp = vm["interp"].as<bool>();
   if (interp && vm.count("model")) throw Error("--interp and --model exclude each other");
@@ -174,8 +182,7 @@ int Run(const Args& args) {
     if (!vm.count("model") && !std::ifstream(model_path))
       throw Error("no model at " + model_path + default_model.where +
                   ": pass --model FILE (or --interp, or set SILK_MODEL)");
-    model = std::make_unique<Inbetweener>(model_path,
-                                          vm.count("device") ? vm["device"].as<std::string>() : "");
+    model = std::make_unique<Inbetweener>(model_path, DeviceOption(vm));
     method.model = model.get();
   }
   const std::string method_name = interp ? "interpolation" : "the model " + model_path;

@@ -193,7 +193,8 @@ bool LooksLikeSafetensors(const std::string& bytes) {
   return bytes[8] == '{' && length <= bytes.size() - 8;
 }
 
-// A silk model file: sizes, training step and options, skeleton and feature layout.
+// A silk model file: sizes, training step and options, skeleton, feature layout and fill
+// options.
 int PrintModel(const std::string& path, bool as_json) {
   const ModelFile model = LoadModelFile(path);
   const ModelMetadata& m = model.meta;
@@ -213,6 +214,7 @@ int PrintModel(const std::string& path, bool as_json) {
                 {"training_step", m.training_step},
                 {"training_options", m.training_options},
                 {"feature_layout", m.feature_layout},
+                {"fill_options", m.fill_options},
                 {"joints", joints},
                 {"silk_version", version},
                 {"silk_commit", commit}};
@@ -230,6 +232,10 @@ int PrintModel(const std::string& path, bool as_json) {
             << "  skeleton: " << joints.size() << " joints ("
             << (joints.empty() ? std::string() : joints.front()) << " ...)\n"
             << "  feature layout: " << m.feature_layout.dump() << "\n"
+            << "  fill options: "
+            << (m.fill_options.empty() ? std::string("none (the raw output)")
+                                       : m.fill_options.dump())
+            << "\n"
             << "  written by "
             << (m.silk_version.empty()
                     ? std::string("a silk that did not record its version")

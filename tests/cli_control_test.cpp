@@ -115,7 +115,7 @@ TEST(CliControl, BadRequestsAreOneLineAndNoFile) {
       {"--key 130 --interp", "--key 130 is a keyframe of gap 100:130 already"},
       {"--key 11x --interp", "--key '11x': expected frame numbers"},
       {"--root " + kData + "/bandai-namco-1/dataset-1_bow_active_001.bvh --interp",
-       "has another skeleton than the input"},
+       ": another skeleton than the input: "},
       {"--root " + kTmp + "missing.bvh --interp", "missing.bvh"},
       {"--key 115 --model " + without_mask, "has no known-mask inputs"},
       {"--foot-lock sometimes --interp", "--foot-lock 'sometimes': expected auto or off"},

@@ -149,10 +149,8 @@ void LockFeet(const GapWindow& window, const std::vector<int>& feet,
       if (!is_generated(r) || weight[r] == 0.0) continue;
       double* pose = generated->row(r - first_missing).data();
       const Vec3 d = weight[r] * offset[r];
-      // World offset -> root space: R_y(θ)^-1 = the transpose of [[c, 0, s], [0, 1, 0], [-s, 0,
-      // c]].
-      const double c = pose[2], s = pose[3];
-      const Vec3 local(c * d.x() - s * d.z(), d.y(), s * d.x() + c * d.z());
+      // World offset -> root space, the inverse of WorldJointPosition's turn.
+      const Vec3 local = GroundFrame::OfPose(pose).yaw.transpose() * d;
       for (int j = 0; j < joints; ++j) {
         if (!moves[j]) continue;
         double* p = pose + PosePositionOffset() + 3 * j;
@@ -287,10 +285,10 @@ FillControl ControlOf(const FillRequest& request, const Skeleton& skeleton, cons
   if (request.root == RootSource::kClip) {
     control.root = true;
     const Motion& other = *request.root_clip;
-    const std::string difference = JointTreeDifference(skeleton, other.skeleton);
-    if (!difference.empty())
-      throw Error("--root " + request.root_clip_name + " has another skeleton than the input (" +
-                  difference + "): the root path must come from a clip of the same skeleton");
+    const std::string mismatch =
+        SkeletonMismatch("--root " + request.root_clip_name, other.skeleton, "the input", skeleton);
+    if (!mismatch.empty())
+      throw Error(mismatch + " (the root path must come from a clip of the same skeleton)");
     const PoseMatrix other_poses = PosesOf(other, rig);
     control.root_path = AlignedRootPath(clip_poses, other_poses, gaps);
     control.root_facing_defined = FacingDefinedFrames(other_poses, rig);
@@ -317,6 +315,7 @@ PoseFiller FillerOf(const FillMethod& method, const Skeleton& skeleton, const Fe
   if (method.model) {
     method.model->CheckInput(skeleton, rig);
     method.model->set_end_correction(method.end_correction);
+    method.model->set_interpolation_blend(method.interpolation_blend);
     method.model->set_mirror_average(
         MirrorMapFor(method.mirror_average, skeleton, method.model->rig(), "--mirror-average"));
     return method.model->Filler();

@@ -61,6 +61,9 @@ struct FillMethod {
   std::optional<FeatureRig> filler_rig;
   bool end_correction = true;    // the model's (docs/fill.md, "End correction")
   MirrorMode mirror_average = MirrorMode::kAuto;  // the model's (docs/fill.md, "Mirror average")
+  // The model file's blend towards interpolation for short gaps, when it has one (docs/fill.md,
+  // "Interpolation blend").
+  bool interpolation_blend = true;
 };
 
 struct FillReport {

@@ -31,6 +31,7 @@ Inbetweener::Inbetweener(const std::string& model_path, const std::string& devic
   model_->ImportWeights(file_.tensors);
   rt_->set_weights_frozen(true);  // the weights never change from here: pack them once
   arena_ = std::make_unique<Arena>(*rt_);
+  blend_ = InterpolationBlend::OfFillOptions(file_.meta.fill_options, model_path);
 }
 
 Inbetweener::~Inbetweener() = default;
@@ -83,6 +84,22 @@ GapWindow MirroredWindow(const GapWindow& w, const MirrorMap& map, const Feature
 
 void Inbetweener::Predict(const std::vector<GapWindow>& windows,
                           std::vector<PoseMatrix>* generated) {
+  PredictUnblended(windows, generated);
+  if (!interpolation_blend_on()) return;
+  // Fit on gaps without keys or a given root path (FitInterpolationBlend): applied to those.
+  for (size_t i = 0; i < windows.size(); ++i) {
+    const GapWindow& w = windows[i];
+    const int missing = w.gap.missing();
+    const double weight = blend_.WeightFor(missing);
+    if (weight <= 0 || !w.keys.empty() || w.root_given) continue;
+    const PoseMatrix interpolation = InterpolatePoses(
+        w.poses.row(w.anchor_row()).data(), w.poses.row(w.target_row()).data(), w.joints, missing);
+    BlendTowards(interpolation, weight, &(*generated)[i]);
+  }
+}
+
+void Inbetweener::PredictUnblended(const std::vector<GapWindow>& windows,
+                                   std::vector<PoseMatrix>* generated) {
   if (!mirror_) {
     PredictOnce(windows, generated);
     return;

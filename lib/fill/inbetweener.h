@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "dataio/mirror.h"
+#include "lib/fill/interpolation_blend.h"
 #include "lib/model/model_file.h"
 #include "lib/model/silk_model.h"
 #include "lib/windows/gaps.h"
@@ -64,6 +65,12 @@ class Inbetweener {
   void set_mirror_average(std::optional<MirrorMap> map) { mirror_ = std::move(map); }
   bool mirror_average() const { return mirror_.has_value(); }
 
+  // The model file's interpolation blend (docs/fill.md, "Interpolation blend"; empty when it
+  // has none), applied to every gap without keys or a given root path unless turned off.
+  const InterpolationBlend& interpolation_blend() const { return blend_; }
+  void set_interpolation_blend(bool on) { blend_on_ = on; }
+  bool interpolation_blend_on() const { return blend_on_ && !blend_.empty(); }
+
   // generated->at(i) = the missing rows of windows[i], world frame (the PoseFiller contract).
   void Predict(const std::vector<GapWindow>& windows, std::vector<PoseMatrix>* generated);
   PoseFiller Filler();
@@ -79,6 +86,11 @@ class Inbetweener {
   int max_batch_;
   bool end_correction_ = true;
   std::optional<MirrorMap> mirror_;
+  InterpolationBlend blend_;
+  bool blend_on_ = true;
+
+  // Predict before the interpolation blend.
+  void PredictUnblended(const std::vector<GapWindow>& windows, std::vector<PoseMatrix>* generated);
 
   // One fill of every window (Predict without the mirror average).
   void PredictOnce(const std::vector<GapWindow>& windows, std::vector<PoseMatrix>* generated);

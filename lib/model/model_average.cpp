@@ -56,6 +56,7 @@ ModelFile AverageModels(const std::vector<ModelFile>& models,
   }
   ModelFile mean;
   mean.meta = models[newest].meta;
+  mean.meta.fill_options = nlohmann::json::object();  // fit for other weights than the mean's
   nlohmann::json steps = nlohmann::json::array();
   for (const ModelFile& m : models) steps.push_back(m.meta.training_step);
   mean.meta.training_options["averaged_steps"] = steps;

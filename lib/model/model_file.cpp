@@ -369,6 +369,7 @@ void SaveModelFile(const std::string& path, const ModelFile& model) {
   file.metadata["feature_layout"] = meta.feature_layout.dump();
   file.metadata["training_step"] = std::to_string(meta.training_step);
   file.metadata["training_options"] = meta.training_options.dump();
+  if (!meta.fill_options.empty()) file.metadata["fill_options"] = meta.fill_options.dump();
   file.metadata["silk_version"] = SilkVersion();
   file.metadata["silk_commit"] = SilkGitCommit();
   file.tensors = model.tensors;
@@ -397,6 +398,11 @@ ModelFile ParseModelFile(const std::string& bytes, const std::string& path) {
   meta.skeleton = MetadataJson(path, file, "skeleton");
   meta.feature_layout = MetadataJson(path, file, "feature_layout");
   meta.training_options = MetadataJson(path, file, "training_options");
+  if (file.metadata.count("fill_options")) {
+    meta.fill_options = MetadataJson(path, file, "fill_options");
+    if (!meta.fill_options.is_object())
+      throw Error(path + ": metadata 'fill_options' is not an object");
+  }
   // Optional: files written before silk recorded its version have neither.
   if (file.metadata.count("silk_version")) meta.silk_version = file.metadata.at("silk_version");
   if (file.metadata.count("silk_commit")) meta.silk_commit = file.metadata.at("silk_commit");

@@ -73,6 +73,10 @@ struct ModelMetadata {
   nlohmann::json feature_layout = nlohmann::json::object();
   int64_t training_step = 0;
   nlohmann::json training_options = nlohmann::json::object();
+  // How filling uses the model's output, fit after training for these weights (a fine-tune or
+  // an average does not carry it over): {"interpolation_blend": {"missing": [n...], "weight":
+  // [w...]}} (lib/fill/interpolation_blend.h). Empty: the raw output. Optional on load.
+  nlohmann::json fill_options = nlohmann::json::object();
   // The silk that wrote the file (lib/util/build_info.h): version "0.1.0" and git commit
   // "0123456789ab", "...-dirty" or "unknown". SaveModelFile records the running build's, not
   // these; both are empty for a file written before silk recorded them (it still loads).
