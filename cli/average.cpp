@@ -8,6 +8,7 @@
 #include "cli/options.h"
 #include "lib/model/model_average.h"
 #include "lib/model/model_file.h"
+#include "lib/model/model_io.h"
 #include "lib/util/error.h"
 
 namespace silk::cli {
@@ -38,7 +39,8 @@ int Run(const Args& args) {
     throw Error("averaging needs at least two model files, got " + std::to_string(inputs.size()));
   std::vector<ModelFile> models;
   for (const std::string& path : inputs) models.push_back(LoadModelFile(path));
-  const ModelFile mean = AverageModels(models, inputs);
+  ModelFile mean = AverageModels(models, inputs);
+  NameInitFromByFile(&mean.meta.training_options);
   SaveModelFile(out, mean);
   std::cerr << "silk average: " << models.size() << " models (steps "
             << mean.meta.training_options["averaged_steps"].dump() << ") -> " << out << "\n";

@@ -18,6 +18,7 @@
 #include "lib/fill/inbetweener.h"
 #include "lib/fill/interpolation_blend.h"
 #include "lib/model/model_file.h"
+#include "lib/model/model_io.h"
 #include "lib/util/error.h"
 #include "lib/util/text.h"
 #include "lib/windows/subjects.h"
@@ -153,6 +154,7 @@ int Run(const Args& args) {
   }
   if (output) {
     ModelFile file = model.model_file();
+    NameInitFromByFile(&file.meta.training_options);
     if (blend.empty())
       file.meta.fill_options.erase("interpolation_blend");
     else

@@ -49,6 +49,10 @@ TEST(CliBlend, FitsWritesAFileThatFillUsesAndThatTurnsOff) {
       nlohmann::json::parse(info.out).at("fill_options").at("interpolation_blend");
   EXPECT_EQ(blend.at("missing")[0], 3);
   EXPECT_EQ(blend.at("weight")[0], three.at("weight"));
+  // The started-from model by file name: no path of the machine the model was trained on.
+  const std::string init_from =
+      nlohmann::json::parse(info.out).at("training_options").at("init_from");
+  EXPECT_EQ(init_from.find('/'), std::string::npos) << init_from;
 
   // A 3-frame gap: the blended file fills otherwise than the shipped one, and with
   // --interpolation-blend off exactly as it.

@@ -8,8 +8,10 @@
 #include <nlohmann/json.hpp>
 
 #include "lib/model/model_file.h"
+#include "lib/model/model_io.h"
 #include "lib/util/atomic_file.h"
 #include "lib/util/error.h"
+#include "lib/util/sha256.h"
 #include "tests/test_util.h"
 
 namespace silk {
@@ -444,6 +446,37 @@ TEST(CheckCompatible, NamesTheFirstDifference) {
   EXPECT_EQ(message(meta.skeleton, layout),
             "the input: another feature layout than the model's: 'velocity' is absent instead of "
             "\"input\"");
+}
+
+}  // namespace
+}  // namespace silk
+
+namespace silk {
+namespace {
+
+TEST(ModelFileInitFrom, APathBecomesItsFileNameWithItsChecksumWhenTheFileIsThere) {
+  const fs::path dir = FreshDir("init_from");
+  const fs::path start = dir / "start.safetensors";
+  WriteFileAtomically(start.string(), "the bytes of a model");
+  nlohmann::json options = {{"init_from", start.string()}, {"init_from_step", 7}};
+  NameInitFromByFile(&options);
+  EXPECT_EQ(options.at("init_from"), "start.safetensors");
+  EXPECT_EQ(options.at("init_from_sha256"), Sha256Hex(std::string("the bytes of a model")));
+  EXPECT_EQ(options.at("init_from_step"), 7);
+  // A file name stays as it is; a path to a file no longer there loses its folder only.
+  nlohmann::json named = {{"init_from", "start.safetensors"}};
+  NameInitFromByFile(&named);
+  EXPECT_EQ(named, (nlohmann::json{{"init_from", "start.safetensors"}}));
+  nlohmann::json gone = {{"init_from", "/nowhere/run/step9.safetensors"}};
+  NameInitFromByFile(&gone);
+  EXPECT_EQ(gone, (nlohmann::json{{"init_from", "step9.safetensors"}}));
+  // A recorded checksum is kept.
+  nlohmann::json kept = {{"init_from", start.string()}, {"init_from_sha256", "abc"}};
+  NameInitFromByFile(&kept);
+  EXPECT_EQ(kept.at("init_from_sha256"), "abc");
+  nlohmann::json none = nlohmann::json::object();
+  NameInitFromByFile(&none);
+  EXPECT_TRUE(none.empty());
 }
 
 }  // namespace

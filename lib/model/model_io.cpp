@@ -1,8 +1,11 @@
 #include "lib/model/model_io.h"
 
+#include <filesystem>
+
 #include "dataio/features.h"
 #include "dataio/joint_map.h"
 #include "lib/util/error.h"
+#include "lib/util/sha256.h"
 
 namespace silk {
 
@@ -154,6 +157,20 @@ double ModelFramesPerSecond(const ModelFile& file) {
   if (options.is_object() && options.contains("fps") && options["fps"].is_number())
     return options["fps"].get<double>();
   return 30.0;
+}
+
+void NameInitFromByFile(nlohmann::json* training_options) {
+  if (!training_options->is_object() || !training_options->contains("init_from") ||
+      !(*training_options)["init_from"].is_string())
+    return;
+  const std::string recorded = (*training_options)["init_from"].get<std::string>();
+  const std::filesystem::path path(recorded);
+  if (path.filename().string() == recorded) return;  // a file name already
+  std::error_code error;
+  if (!training_options->contains("init_from_sha256") &&
+      std::filesystem::is_regular_file(path, error))
+    (*training_options)["init_from_sha256"] = Sha256HexOfFile(recorded);
+  (*training_options)["init_from"] = path.filename().string();
 }
 
 }  // namespace silk

@@ -42,4 +42,11 @@ RigProfile ModelRigProfile(const ModelFile& file, const std::string& path);
 // The frame rate the model was trained at (its training options' "fps", else 30).
 double ModelFramesPerSecond(const ModelFile& file);
 
+// A model file names the model it was fine-tuned from by file name and SHA-256
+// (training_options "init_from", "init_from_sha256"), not by a path of the machine it was
+// trained on. For a file whose init_from is still such a path: the path becomes its file name,
+// and init_from_sha256 is added when the file can be read there (commands that write a model
+// file from another one, silk blend and silk average, call it).
+void NameInitFromByFile(nlohmann::json* training_options);
+
 }  // namespace silk
