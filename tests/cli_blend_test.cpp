@@ -54,7 +54,7 @@ TEST(CliBlend, FitsWritesAFileThatFillUsesAndThatTurnsOff) {
       nlohmann::json::parse(info.out).at("training_options").at("init_from");
   EXPECT_EQ(init_from.find('/'), std::string::npos) << init_from;
 
-  // A 3-frame gap: the blended file fills otherwise than the shipped one, and with
+  // A 3-frame gap: the blended file fills otherwise than the model alone, and with
   // --interpolation-blend off exactly as it.
   const std::string gap = " --gap 200:204 ";
   auto fill = [&](const std::string& model, const std::string& extra, const std::string& name) {
@@ -64,11 +64,11 @@ TEST(CliBlend, FitsWritesAFileThatFillUsesAndThatTurnsOff) {
     EXPECT_EQ(r.exit_code, 0) << r.err;
     return ReadWholeFile(path);
   };
-  const std::string shipped = fill(kModel, "", "shipped.bvh");
+  const std::string raw = fill(kModel, " --interpolation-blend off", "raw.bvh");
   const std::string blended = fill(out, "", "blended.bvh");
   const std::string off = fill(out, " --interpolation-blend off", "off.bvh");
-  EXPECT_NE(blended, shipped);
-  EXPECT_EQ(off, shipped);
+  EXPECT_NE(blended, raw);
+  EXPECT_EQ(off, raw);
 }
 
 TEST(CliBlend, BadInputIsOneLineAndWritesNothing) {

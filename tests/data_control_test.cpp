@@ -238,6 +238,8 @@ TEST(ControlFineTune, StartsFromTheShippedFunction) {
             shipped.meta.config.d_in + (shipped_has_mask ? 0 : kControlColumns));
   const Motion motion = ReadBvhFile(kExample);
   Inbetweener shipped_model(kShipped), start_model(o.out);
+  // The network's function: the shipped file's interpolation blend is not carried over.
+  shipped_model.set_interpolation_blend(false);
   std::vector<FillControl> controls(1);
   if (shipped_has_mask) {
     controls.push_back(FillControl{});

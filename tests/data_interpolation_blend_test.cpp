@@ -61,6 +61,7 @@ TEST(InterpolationBlendFit, AModelFileWithTheBlendFillsAsItsOutputBlendedByHand)
 
   const Motion take = ReadBvhFile(kTake);
   Inbetweener raw(kModel);
+  raw.set_interpolation_blend(false);  // the shipped file's own blend
   Inbetweener blended(blended_path);
   ASSERT_TRUE(blended.interpolation_blend_on());
   const PoseMatrix poses = PosesOf(take, raw.rig());

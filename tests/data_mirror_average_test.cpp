@@ -56,6 +56,8 @@ double MeanJointError(const std::vector<PoseMatrix>& generated, const PoseMatrix
 
 TEST(MirrorAverage, IsTheMeanOfTheFillAndTheMirroredClipsFillMirroredBack) {
   Inbetweener model(kShipped);
+  // The average of the network's two fills: without the blend applied after it.
+  model.set_interpolation_blend(false);
   const Motion motion = ReadBvhFile(kTake);
   const FeatureRig rig = model.rig();
   const PoseMatrix poses = PosesOf(motion, rig);
