@@ -8,6 +8,8 @@
 #include <iterator>
 
 #include "dataio/bvh.h"
+#include "lib/model/model_file.h"
+#include "lib/model/model_io.h"
 #include "lib/train/corpus.h"
 #include "lib/util/atomic_file.h"
 #include "lib/util/error.h"
@@ -119,6 +121,27 @@ TEST(TrainingDataReal, MixedSkeletonFolderIsRetargetedOntoTheFirstFile) {
   EXPECT_EQ(corpus.takes[1].poses.rows(), lafan.frame_count);
   EXPECT_EQ(corpus.takes[1].poses.cols(), PoseSize(corpus.skeleton.joint_count()));
   EXPECT_EQ(corpus.takes[1].rig.pelvis, corpus.rig.pelvis);
+}
+
+// A fine-tune's data of another rig is retargeted onto the model's skeleton at the model's
+// 30 fps, while LaFAN1's files print their frame time as 0.033333 s (29.9997 fps): the same rate
+// by the one rule (dataio/retarget.h kSameRateTolerance), so the two load together.
+TEST(TrainingDataReal, TakesRetargetedOntoAModelAtItsRateLoadBesideLaFan1Files) {
+  fs::path folder = LinkTakes("onto_model", {kData / "lafan1/push1_subject2.bvh"});
+  const std::string bandai = (folder / "zz_dataset-1_bow_active_001.bvh").string();
+  fs::copy_file(kData / "bandai-namco-1/dataset-1_bow_active_001.bvh", bandai);
+  const std::string model = std::string(SILK_SOURCE_DIR) + "/models/silk-small-lafan1.safetensors";
+  const ModelFile file = LoadModelFile(model);
+  TrainingSkeleton onto;
+  onto.skeleton = ModelSkeletonOf(file, model);
+  onto.rig = ModelFeatureRigOf(file, model);
+  onto.fps = ModelFramesPerSecond(file);
+  onto.profile = ModelRigProfile(file, model);
+  const std::vector<std::string> files = {(folder / "push1_subject2.bvh").string(), bandai};
+  const TrainingCorpus corpus = LoadTrainingCorpus(files, "", DataOptions(), nullptr, &onto);
+  ASSERT_EQ(corpus.takes.size(), 2u);
+  EXPECT_EQ(corpus.skeleton.joints[0].name, "Hips");
+  EXPECT_EQ(corpus.takes[1].poses.cols(), PoseSize(corpus.skeleton.joint_count()));
 }
 
 TEST(TrainingDataReal, CorruptFileAmongGoodOnesIsNamed) {

@@ -223,7 +223,9 @@ TrainingCorpus LoadTakes(const std::vector<std::string>& bvh_files, const std::s
                     " has '" + corpus.skeleton.joints[corpus.rig.pelvis].name + "' forward " +
                     FormatForwardAxis(corpus.rig.forward));
       }
-      if (std::abs(clip.header.frame_time - first_frame_time) > 1e-6 * first_frame_time) {
+      // The one same-rate rule (dataio/retarget.h): a retargeted take has the model's 30 fps
+      // where LaFAN1's files print 0.033333 s.
+      if (FramesPerFrame(1.0 / clip.header.frame_time, 1.0 / first_frame_time) != 1.0) {
         throw Error(path + " has " + std::to_string(1.0 / clip.header.frame_time) + " fps but " +
                     first + " has " + std::to_string(1.0 / first_frame_time) +
                     " fps: resample to one frame rate");
