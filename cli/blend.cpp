@@ -62,7 +62,6 @@ std::vector<std::string> TakeFiles(const std::vector<std::string>& paths,
 
 int Run(const Args& args) {
   std::string model_path, takes_text = "walk4_subject1,push1_subject2", lengths_text = "1-45";
-  std::string mirror_average = "auto", end_correction = "on";
   std::vector<std::string> data;
   int offset = 20;
   po::options_description options("options");
@@ -75,10 +74,8 @@ int Run(const Args& args) {
       "lengths", po::value(&lengths_text)->default_value(lengths_text),
       "gap lengths (missing frames) to fit, e.g. 1-45 or 5,10,15")(
       "offset", po::value(&offset)->default_value(offset), "frames between two windows' starts")(
-      "end-correction", po::value(&end_correction)->default_value(end_correction),
-      "on | off: the model's output as silk fill uses it")(
-      "mirror-average", po::value(&mirror_average)->default_value(mirror_average),
-      "auto | on | off: as silk fill")("json", "print the fit as JSON instead of a table");
+      "json", "print the fit as JSON instead of a table");
+  AddFillMethodOptions(options, false);
   AddOutputOption(options,
                   "model file to write: MODEL's weights with the fitted blend (without it, the "
                   "fit is only printed)");
@@ -95,7 +92,7 @@ int Run(const Args& args) {
                    "keys or a given root path (--interpolation-blend off: the raw model).",
                    options, positional, vm))
     return 0;
-  CheckChoice("end-correction", end_correction, {"on", "off"});
+  const FillMethod method = FillMethodOptions(vm);
   if (offset < 1) throw Error("--offset must be at least 1");
   // A list of lengths reads as a subject list does ("1-45", "5,10,15").
   std::vector<int> lengths;
@@ -109,14 +106,20 @@ int Run(const Args& args) {
   if (takes.empty()) throw Error("--validation-takes: no take given");
   const std::vector<std::string> files = TakeFiles(data, takes);
   const std::optional<std::string> output = GivenOutput(vm);
+  // Before the fit's minutes: a file that cannot be written fails now.
+  if (output) {
+    const std::filesystem::path folder = std::filesystem::path(*output).parent_path();
+    std::error_code error;
+    if (!folder.empty() && !std::filesystem::is_directory(folder, error))
+      throw Error("-o " + *output + ": no folder " + folder.string());
+  }
 
   Inbetweener model(model_path, DeviceOption(vm));
-  model.set_end_correction(end_correction == "on");
+  model.set_end_correction(method.end_correction);
   std::vector<Motion> motions;
   for (const std::string& file : files) motions.push_back(ReadBvhFile(file));
-  model.set_mirror_average(MirrorMapFor(ParseMirrorMode(mirror_average, "--mirror-average"),
-                                        motions.front().skeleton, model.rig(),
-                                        "--mirror-average"));
+  model.set_mirror_average(MirrorMapFor(method.mirror_average, motions.front().skeleton,
+                                        model.rig(), "--mirror-average"));
   BlendFitOptions fit_options;
   fit_options.lengths = lengths;
   fit_options.offset = offset;

@@ -240,8 +240,7 @@ int Run(const Args& args) {
   po::options_description options("Options");
   std::vector<std::string> folders, models;
   std::string train, test, lengths_text, forward_text, ik_mode,
-      keys = "none", root = "none", foot_lock = "off", end_correction = "on",
-      mirror_average = "auto", blend = "on";
+      keys = "none", root = "none", foot_lock = "off";
   options.add_options()(
       "data", po::value(&folders)->multitoken()->composing()->required(),
       "folder(s) with LaFAN1-style BVH files named <theme><take>_subject<N>[_...].bvh (required)")(
@@ -263,19 +262,9 @@ int Run(const Args& args) {
       "none | keep: every method is given the ground truth's root path (position on the "
       "ground and facing) inside the gap")(
       "foot-lock", po::value(&foot_lock)->default_value(foot_lock),
-      "off | auto: also score each --model with silk fill's --foot-lock auto")(
-      "end-correction", po::value(&end_correction)->default_value(end_correction),
-      "on | off: each --model's output shifted to meet the given frames, as silk fill does "
-      "(on), or the raw output (off)")(
-      "mirror-average", po::value(&mirror_average)->default_value(mirror_average),
-      "auto | on | off: each --model also fills every gap mirrored left/right and averages "
-      "the two fills, as silk fill does (auto: when the rig is left/right symmetric)")(
-      "interpolation-blend", po::value(&blend)->default_value(blend),
-      "on | off: each --model's blend towards interpolation for short gaps, when its file has "
-      "one (silk blend), as silk fill does (on), or the model alone (off)")(
-      "joint-map", po::value<std::string>()->default_value("auto"),
-      "clips of another rig than --model's: auto (by joint names, else the hierarchy) or a map "
-      "file for all of them (docs/retargeting.md)");
+      "off | auto: also score each --model with silk fill's --foot-lock auto");
+  AddFillMethodOptions(options);
+  AddJointMapOption(options);
   AddDeviceOption(options);
   AddGemmOption(options);
   po::variables_map vm;
@@ -304,9 +293,7 @@ int Run(const Args& args) {
   CheckChoice("root", root, {"none", "keep"});
   CheckChoice("foot-lock", foot_lock, {"off", "auto"});
   if (foot_lock == "auto" && models.empty()) throw Error("--foot-lock auto needs a --model");
-  CheckChoice("end-correction", end_correction, {"on", "off"});
-  CheckChoice("interpolation-blend", blend, {"on", "off"});
-  const MirrorMode mirror_mode = ParseMirrorMode(mirror_average, "--mirror-average");
+  const FillMethod method_options = FillMethodOptions(vm);
   EvalCondition condition;
   condition.key_mid = keys == "mid";
   condition.root_keep = root == "keep";
@@ -325,15 +312,12 @@ int Run(const Args& args) {
     if (!SameJointTree(ReadBvhFile(files.front()).skeleton, model->skeleton())) {
       if (condition.key_mid || condition.root_keep)
         throw Error("--keys and --root: not with clips of another rig than the model's");
-      FillMethod fill_method;
+      FillMethod fill_method = method_options;
       fill_method.model = model.get();
-      fill_method.end_correction = end_correction == "on";
-      fill_method.mirror_average = mirror_mode;
-      fill_method.interpolation_blend = blend == "on";
       OtherRigEvalOptions rig_options;
       rig_options.lengths = ParseLengths(lengths_text, rig_options.window - kContextFrames - 1);
       rig_options.foot_lock = foot_lock == "auto";
-      const std::string map_option = vm["joint-map"].as<std::string>();
+      const std::string map_option = JointMapOption(vm);
       if (map_option != "auto") rig_options.joint_map = map_option;
       if (tty)
         rig_options.progress = [](const std::string& line) {
@@ -361,10 +345,7 @@ int Run(const Args& args) {
       ZeroVelocityMethod(benchmark_options.context, condition, benchmark.forward),
       InterpolationMethod(benchmark_options.context, condition, benchmark.forward)};
   bool averaged = false;  // the mirror average is on (the same for every model of one rig)
-  FillMethod fill_method;
-  fill_method.end_correction = end_correction == "on";
-  fill_method.mirror_average = mirror_mode;
-  fill_method.interpolation_blend = blend == "on";
+  const FillMethod& fill_method = method_options;
   bool blended = false;  // a model's interpolation blend is used
   for (const std::string& model : models)
     for (Method& m : ModelMethods(model, benchmark, ik_mode, device, condition, foot_lock == "auto",
@@ -387,13 +368,13 @@ int Run(const Args& args) {
     scores.push_back(s);
   }
   if (vm.count("json")) {
-    PrintJson(benchmark, benchmark_options, lengths, scores, condition, end_correction == "on",
+    PrintJson(benchmark, benchmark_options, lengths, scores, condition, method_options.end_correction,
               averaged, blended);
   } else {
     const std::string model_output =
         models.empty()
             ? ""
-            : (end_correction == "on" ? "end correction on, as silk fill writes it "
+            : (method_options.end_correction ? "end correction on, as silk fill writes it "
                                         "(--end-correction off: the raw output)"
                                       : "raw (--end-correction off)") +
                   std::string(averaged ? "; mirror average (--mirror-average off: one fill)"

@@ -94,20 +94,9 @@ int Run(const Args& args) {
       "ends)")("contact-height", po::value<double>()->default_value(ContactThresholds{}.height),
                "a foot is planted below this height (file units above y = 0) ...")(
       "contact-speed", po::value<double>()->default_value(ContactThresholds{}.speed),
-      "... and below this horizontal speed (file units per frame)")(
-      "end-correction", po::value<std::string>()->default_value("on"),
-      "on: the model's output is shifted to meet the frames it is given (its error at the "
-      "start keyframe, the keys and the target, faded in and out across the gap); off: the raw "
-      "output")("mirror-average", po::value<std::string>()->default_value("auto"),
-                "auto | on | off: also fill every gap mirrored left/right and average the two "
-                "fills (twice the model's work; auto: when the rig is left/right symmetric; a "
-                "gap with --root is filled once)")(
-      "interpolation-blend", po::value<std::string>()->default_value("on"),
-      "on: the model file's blend towards interpolation for short gaps without keys or a root "
-      "path, when it has one (silk blend); off: the model's own output")(
-      "joint-map", po::value<std::string>()->default_value("auto"),
-      "for a clip whose skeleton is not the model's: auto (found by joint names, else the "
-      "hierarchy) or a file of 'rig_joint slot' lines (docs/retargeting.md)");
+      "... and below this horizontal speed (file units per frame)");
+  AddFillMethodOptions(options);
+  AddJointMapOption(options);
   po::positional_options_description positional;
   positional.add("input", 1);
   AddOutputOption(options,
@@ -151,15 +140,8 @@ int Run(const Args& args) {
     throw Error("--contact-height and --contact-speed must be positive");
   request.ik = ParseIkMode(vm["ik"].as<std::string>());
   if (vm.count("ik-chains")) request.ik_chains = vm["ik-chains"].as<std::string>();
-  request.joint_map = vm["joint-map"].as<std::string>();
-  FillMethod method;
-  const std::string end_correction = vm["end-correction"].as<std::string>();
-  CheckChoice("end-correction", end_correction, {"on", "off"});
-  method.end_correction = end_correction == "on";
-  const std::string blend = vm["interpolation-blend"].as<std::string>();
-  CheckChoice("interpolation-blend", blend, {"on", "off"});
-  method.interpolation_blend = blend == "on";
-  method.mirror_average = ParseMirrorMode(vm["mirror-average"].as<std::string>(), "--mirror-average");
+  request.joint_map = JointMapOption(vm);
+  FillMethod method = FillMethodOptions(vm);
   const bool interp = vm["interp"].as<bool>();
   if (interp && vm.count("model")) throw Error("--interp and --model exclude each other");
   const DefaultModel default_model = DefaultModelPath();

@@ -9,6 +9,8 @@
 #include <optional>
 #include <string>
 
+#include "lib/fill/fill_clip.h"
+
 namespace silk::cli {
 
 // --device NAME: the OpenCL device to run on (cl::SelectDevice, lib/compute/device.h).
@@ -32,5 +34,19 @@ std::optional<std::string> GivenOutput(const boost::program_options::variables_m
 // GivenOutput(vm), else `fallback`.
 std::string OutputOption(const boost::program_options::variables_map& vm,
                          const std::string& fallback);
+
+// How a model fills, as silk fill, silk eval and silk blend take it: --end-correction on|off
+// (default on), --mirror-average auto|on|off (auto) and, `with_blend`, --interpolation-blend
+// on|off (on; silk blend fits the blend and has no such option).
+void AddFillMethodOptions(boost::program_options::options_description& options,
+                          bool with_blend = true);
+// The options given, into a FillMethod (lib/fill/fill_clip.h; its model left unset). Throws the
+// one-line silk::Error of CheckChoice / ParseMirrorMode for another word.
+FillMethod FillMethodOptions(const boost::program_options::variables_map& vm);
+
+// --joint-map auto|FILE (default auto): how a clip of another rig than the model's maps onto it
+// (docs/retargeting.md); for silk fill and silk eval.
+void AddJointMapOption(boost::program_options::options_description& options);
+std::string JointMapOption(const boost::program_options::variables_map& vm);
 
 }  // namespace silk::cli

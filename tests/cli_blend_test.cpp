@@ -87,6 +87,12 @@ TEST(CliBlend, BadInputIsOneLineAndWritesNothing) {
       RunIn(dir, "$SILK fill " + kTake + " --gap 200:204 --interpolation-blend maybe -o " + out);
   EXPECT_EQ(blend_option.exit_code, 1);
   EXPECT_NE(blend_option.err.find("--interpolation-blend"), std::string::npos) << blend_option.err;
+  // A folder that does not exist fails before the fit.
+  const test::ShellResult no_folder = RunIn(
+      dir, "$SILK blend --model " + kModel + " --data " + kData + " -o " + dir.string() +
+               "/no/such/m.safetensors");
+  EXPECT_EQ(no_folder.exit_code, 1);
+  EXPECT_NE(no_folder.err.find("no folder"), std::string::npos) << no_folder.err;
   EXPECT_FALSE(fs::exists(out));
 }
 
