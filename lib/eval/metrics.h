@@ -24,7 +24,7 @@
 
 namespace silk {
 
-// What a method is given besides the context and the target (issue 18, docs/benchmark.md
+// What a method is given besides the context and the target (docs/benchmark.md
 // "Animator control"): --keys mid, one more key at the gap's middle (KeyIndexOf), --root keep,
 // the ground truth's root trajectory (horizontal root position and facing) inside the gap.
 struct EvalCondition {

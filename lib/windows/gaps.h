@@ -55,7 +55,7 @@ struct GapWindow {
   PoseMatrix velocities;
   Eigen::RowVectorXd before_context;
   Eigen::RowVectorXd after_target;
-  // Animator control (issue 18, docs/fill.md "Keys inside a gap, a given root path"): frames
+  // Animator control (docs/fill.md "Keys inside a gap, a given root path"): frames
   // a < K < b whose rows (K - a + 9) of `poses` hold the input's pose (their velocity rows
   // stay zero: the neighbours are generated), sorted; and whether the trajectory columns
   // (0..3) of every other missing row hold a given root path (the rest of those rows zero).
