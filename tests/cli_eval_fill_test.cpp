@@ -18,6 +18,7 @@
 #include "lib/eval/methods.h"
 #include "lib/fill/inbetweener.h"
 #include "tests/cli_harness.h"
+#include "tests/lafan1_test_util.h"
 #include "tests/test_util.h"
 
 namespace silk {
@@ -25,14 +26,6 @@ namespace {
 
 const std::string kModel = std::string(SILK_SOURCE_DIR) + "/models/silk-small-lafan1.safetensors";
 
-const Benchmark& LaFan1Partial() {
-  static const Benchmark benchmark = [] {
-    BenchmarkOptions options;
-    options.folders = {std::string(SILK_SHARED_DATA) + "/lafan1"};
-    return LoadBenchmark(options);
-  }();
-  return benchmark;
-}
 
 struct Case {
   const char* name;
@@ -43,7 +36,7 @@ struct Case {
 };
 
 void ExpectEvalEqualsFill(const Case& c) {
-  const Benchmark& benchmark = LaFan1Partial();
+  const Benchmark& benchmark = test::LaFan1PartialBenchmark();
   const Motion first = ReadBvhFile(benchmark.test_files.at(0));
   auto model = std::make_shared<Inbetweener>(kModel);
   const Method method =

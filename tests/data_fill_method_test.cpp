@@ -11,23 +11,16 @@
 #include "dataio/bvh.h"
 #include "dataio/ik.h"
 #include "lib/eval/lafan1.h"
+#include "tests/lafan1_test_util.h"
 #include "lib/eval/methods.h"
 #include "lib/eval/metrics.h"
 
 namespace silk {
 namespace {
 
-const Benchmark& LaFan1Partial() {
-  static const Benchmark benchmark = [] {
-    BenchmarkOptions options;
-    options.folders = {std::string(SILK_SHARED_DATA) + "/lafan1"};
-    return LoadBenchmark(options);
-  }();
-  return benchmark;
-}
 
 TEST(FillerBenchmarkMethod, TruePosesScoreZeroAndInterpolationMatchesTheBaseline) {
-  const Benchmark& benchmark = LaFan1Partial();
+  const Benchmark& benchmark = test::LaFan1PartialBenchmark();
   const Skeleton skeleton = ReadBvhFile(benchmark.test_files.at(0)).skeleton;
   FeatureRig rig;  // LaFAN1: the Hips (joint 0), forward +Y
   rig.pelvis = 0;

@@ -6,21 +6,27 @@
 
 namespace silk {
 
+namespace {
+
+// Frame f of a benchmark window's FK as a GlobalPose.
+GlobalPose GlobalPoseOfClip(const GlobalClip& global, int f) {
+  GlobalPose pose;
+  pose.rotation.resize(global.joint_count);
+  pose.position.resize(global.joint_count);
+  for (int j = 0; j < global.joint_count; ++j) {
+    pose.rotation[j] = global.rotation(f, j).toRotationMatrix();
+    pose.position[j] = global.position(f, j);
+  }
+  return pose;
+}
+
+}  // namespace
+
 PoseMatrix BenchmarkWindowPoses(const BenchmarkSkeleton& fk_skeleton, const BenchmarkWindow& window,
                                 const FeatureRig& rig, int frames) {
-  const int joints = fk_skeleton.joint_count();
   const GlobalClip global = ForwardKinematics(fk_skeleton, window.local, 0, frames);
-  PoseMatrix poses(frames, PoseSize(joints));
-  GlobalPose pose;
-  pose.rotation.resize(joints);
-  pose.position.resize(joints);
-  for (int f = 0; f < frames; ++f) {
-    for (int j = 0; j < joints; ++j) {
-      pose.rotation[j] = global.rotation(f, j).toRotationMatrix();
-      pose.position[j] = global.position(f, j);
-    }
-    PoseOfGlobal(pose, rig, poses.row(f).data());
-  }
+  PoseMatrix poses(frames, PoseSize(fk_skeleton.joint_count()));
+  for (int f = 0; f < frames; ++f) PoseOfGlobal(GlobalPoseOfClip(global, f), rig, poses.row(f).data());
   return poses;
 }
 
@@ -39,17 +45,9 @@ Motion BenchmarkWindowMotion(const Skeleton& skeleton, const BenchmarkSkeleton& 
   const int channels = skeleton.channel_count();
   motion.values.assign(static_cast<size_t>(frames) * channels, 0.0);
   const GlobalClip global = ForwardKinematics(fk_skeleton, window.local, 0, frames);
-  GlobalPose pose;
-  pose.rotation.resize(joints);
-  pose.position.resize(joints);
-  for (int f = 0; f < frames; ++f) {
-    for (int j = 0; j < joints; ++j) {
-      pose.rotation[j] = global.rotation(f, j).toRotationMatrix();
-      pose.position[j] = global.position(f, j);
-    }
-    ChannelsOfGlobalPose(motion.skeleton, pose, f > 0 ? motion.frame(f - 1) : nullptr,
-                         motion.frame(f));
-  }
+  for (int f = 0; f < frames; ++f)
+    ChannelsOfGlobalPose(motion.skeleton, GlobalPoseOfClip(global, f),
+                         f > 0 ? motion.frame(f - 1) : nullptr, motion.frame(f));
   return motion;
 }
 
