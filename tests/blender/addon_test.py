@@ -239,6 +239,14 @@ for kind, text in silk_inbetween.last_reports:
 check(result == {"FINISHED"}, "the operator finished (%.2f s)" % fill_seconds)
 check(not [r for r in silk_inbetween.last_reports if r[0] == "ERROR"], "no error report")
 
+stage("the panel's settings reach silk fill's command line")
+options = {"method": "MODEL", "model": "", "end_correction": True, "interpolation_blend": False,
+           "mirror_average": "AUTO", "root_keep": False, "foot_lock": False}
+cmd = silk_inbetween.runner.fill_command("silk", "in.bvh", "out.bvh", A, B, [], options)
+check(cmd[cmd.index("--interpolation-blend") + 1] == "off"
+      and cmd[cmd.index("--end-correction") + 1] == "on",
+      "--interpolation-blend off and --end-correction on from the panel")
+
 stage("silk fill on the BVH file")
 ref_path = os.path.join(TMP, "reference.bvh")
 subprocess.run([args.silk, "fill", clip_path, "--gap", "%d:%d" % (A, B), "--key", str(K),

@@ -61,6 +61,10 @@ class SilkSettings(bpy.types.PropertyGroup):
         name="End correction", default=True,
         description="Shift the model's output to meet the frames it is given "
                     "(silk fill --end-correction)")
+    interpolation_blend: BoolProperty(
+        name="Interpolation blend", default=True,
+        description="Blend the model's output towards interpolation for short gaps, as the "
+                    "model file says (silk fill --interpolation-blend)")
     mirror_average: EnumProperty(
         name="Mirror average", default="AUTO",
         items=[("AUTO", "Auto", "Average with the mirrored fill when the rig is symmetric"),
@@ -219,6 +223,7 @@ def _draw(layout, context):
     col.prop(s, "root_keep")
     col.prop(s, "foot_lock")
     col.prop(s, "end_correction")
+    col.prop(s, "interpolation_blend")
     col.prop(s, "mirror_average", text="Mirror")
     col.prop(s, "units")
     col.separator()

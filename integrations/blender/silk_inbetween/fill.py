@@ -109,6 +109,7 @@ class Job:
     def options(self):
         s = self.settings
         return {"method": self.method, "model": s.model, "end_correction": s.end_correction,
+                "interpolation_blend": s.interpolation_blend,
                 "mirror_average": s.mirror_average, "root_keep": s.root_keep,
                 "foot_lock": s.foot_lock}
 

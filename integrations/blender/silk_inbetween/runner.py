@@ -42,6 +42,8 @@ def fill_command(silk, source, output, a, b, keys, options):
             cmd += ["--model", os.path.abspath(os.path.expanduser(options["model"]))]
         cmd += ["--end-correction", "on" if options["end_correction"] else "off"]
         cmd += ["--mirror-average", options["mirror_average"].lower()]
+        cmd += ["--interpolation-blend",
+                "on" if options.get("interpolation_blend", True) else "off"]
     if keys:
         cmd += ["--key", ",".join(str(k) for k in sorted(keys))]
     if options["root_keep"]:
