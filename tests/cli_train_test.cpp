@@ -333,6 +333,12 @@ TEST(CliTrain, ResumeWithLongerTrainingGaps) {
   EXPECT_EQ(file.meta.training_options.at("max_missing"), 45);
   EXPECT_EQ(LoadResumeFile(model + ".resume").state.at("max_missing"), 45);
   EXPECT_EQ(LoggedSteps(Log(model)), (std::vector<int64_t>{1, 2, 3, 4, 5, 6}));
+  // Shorter gaps than the validation's longest (30): validated at 5 and 15 only.
+  r = Silk(kData + " --log-every 1 --validate-every 1 -o " + model +
+               " --steps 8 --resume --max-missing 20",
+           "max-missing-3");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(LoadModelFile(model).meta.training_options.at("max_missing"), 20);
 
   for (const char* bad : {"4", "121"}) {
     const std::string other = FreshModel("max-missing-bad");

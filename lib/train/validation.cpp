@@ -50,6 +50,8 @@ ValidationSet::ValidationSet(const TrainingCorpus& corpus, const std::vector<Win
                              int joints)
     : norm_(norm), joints_(joints) {
   for (int missing : {5, 15, 30}) {
+    // A run with shorter gaps (--max-missing below 30) has no window for the longer ones.
+    if (missing > data_options.max_missing) continue;
     for (size_t begin = 0; begin + shard <= windows.size(); begin += shard) {
       std::vector<WindowRef> part(windows.begin() + begin, windows.begin() + begin + shard);
       batches_.push_back(MakeBatch(corpus, part, missing, norm, data_options));

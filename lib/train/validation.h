@@ -2,8 +2,9 @@
 
 // A training run's validation (docs/training.md, "The log"): at most --validation-windows
 // windows of the held-out takes, evenly spaced over them, in fixed batches of one gradient shard
-// at gap lengths 5, 15 and 30 (the same whatever the number of ranks), scored by the L1 loss and
-// the position error of the missing frames, each the mean over the batches.
+// at gap lengths 5, 15 and 30 (those up to --max-missing; the same whatever the number of
+// ranks), scored by the L1 loss and the position error of the missing frames, each the mean
+// over the batches.
 
 #include <vector>
 
