@@ -167,7 +167,13 @@ int Run(const Args& args) {
     model = std::make_unique<Inbetweener>(model_path, DeviceOption(vm));
     method.model = model.get();
   }
-  const std::string method_name = interp ? "interpolation" : "the model " + model_path;
+  std::string method_name = interp ? "interpolation" : "the model " + model_path;
+  if (model) {
+    model->set_interpolation_blend(method.interpolation_blend);
+    if (model->interpolation_blend_on())
+      method_name += " and its interpolation blend (gaps of up to " +
+                     std::to_string(model->interpolation_blend().missing.back()) + " frames)";
+  }
   Motion root_clip;
   if (root_option == "keep") {
     request.root = RootSource::kKeep;

@@ -69,6 +69,16 @@ TEST(CliBlend, FitsWritesAFileThatFillUsesAndThatTurnsOff) {
   const std::string off = fill(out, " --interpolation-blend off", "off.bvh");
   EXPECT_NE(blended, raw);
   EXPECT_EQ(off, raw);
+  // The summary line says when the blend is used.
+  const std::string summary_path = (dir / "summary.bvh").string();
+  const test::ShellResult on_line =
+      RunIn(dir, "$SILK fill " + kTake + gap + "--model " + out + " -o " + summary_path);
+  EXPECT_NE(on_line.err.find("and its interpolation blend (gaps of up to "),
+            std::string::npos)
+      << on_line.err;
+  const test::ShellResult off_line = RunIn(dir, "$SILK fill " + kTake + gap + "--model " + out +
+                                                    " --interpolation-blend off -o " + summary_path);
+  EXPECT_EQ(off_line.err.find("interpolation blend"), std::string::npos) << off_line.err;
 }
 
 TEST(CliBlend, BadInputIsOneLineAndWritesNothing) {
