@@ -441,6 +441,29 @@ TEST(CliFillThroughMap, AClipBelowTenFramesASecondIsOneErrorLineAndNoOutput) {
   EXPECT_TRUE(fs::exists(out));
 }
 
+// The context a gap needs is the model's 10 frames at its 30 fps: at the clip's own rate, 9
+// frames at 24 fps (a gap may start at frame 8), 37 at 120 fps.
+TEST(CliFillThroughMap, TheContextIsCountedAtTheModelsFrameRate) {
+  Motion clip = ReadBvhFile(kBandai);
+  clip.frame_time = 1.0 / 24.0;
+  const std::string slow = Tmp("bandai_24fps.bvh");
+  WriteFileAtomically(slow, FormatBvh(clip));
+  const Result ok = Bash("silk fill " + slow + " --gap 8:21 -o -");
+  EXPECT_EQ(ok.exit_code, 0) << ok.err;
+  const Result early = Bash("silk fill " + slow + " --gap 7:21 -o -");
+  EXPECT_NE(early.exit_code, 0);
+  EXPECT_EQ(test::StderrLines(early.err), 1) << early.err;
+  EXPECT_NE(early.err.find("gap 7:21 needs 9 context frames before frame 7"), std::string::npos)
+      << early.err;
+  clip.frame_time = 1.0 / 120.0;
+  const std::string fast = Tmp("bandai_120fps.bvh");
+  WriteFileAtomically(fast, FormatBvh(clip));
+  const Result late = Bash("silk fill " + fast + " --gap 30:60 -o -");
+  EXPECT_NE(late.exit_code, 0);
+  EXPECT_NE(late.err.find("gap 30:60 needs 37 context frames before frame 30"), std::string::npos)
+      << late.err;
+}
+
 TEST(CliRetargetHelp, HelpNamesTheOptions) {
   const Result r = Bash("silk retarget --help");
   ASSERT_EQ(r.exit_code, 0) << r.err;

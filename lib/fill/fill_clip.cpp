@@ -329,16 +329,19 @@ FillReport FillThroughMap(Motion* motion, const FillRequest& request, const Fill
                           const std::string& name) {
   Inbetweener& model = *method.model;
   FillReport report;
-  report.gaps = ValidateGaps(request.gaps, motion->frame_count);
+  if (!(motion->fps() >= kMinFramesPerSecond))
+    throw Error(name + ": " + std::to_string(motion->fps()) + " fps is below the " +
+                std::to_string(static_cast<int>(kMinFramesPerSecond)) + " fps silk fills at");
+  // The model's 10 context frames at its rate span this many of the clip's own frames.
+  const double ratio = FramesPerFrame(motion->fps(), ModelFramesPerSecond(model));
+  const int context = static_cast<int>(std::ceil((kContextFrames - 1) * ratio - 1e-9)) + 1;
+  report.gaps = ValidateGaps(request.gaps, motion->frame_count, context);
   if (request.root == RootSource::kClip)
     throw Error("--root " + request.root_clip_name +
                 ": a clip of another rig than the model's takes --root keep only");
   if (!request.ik_chains.empty() || !request.feet.empty())
     throw Error(std::string(!request.ik_chains.empty() ? "--ik-chains" : "--feet") +
                 " names joints of the model's own rig: not with a clip of another rig");
-  if (!(motion->fps() >= kMinFramesPerSecond))
-    throw Error(name + ": " + std::to_string(motion->fps()) + " fps is below the " +
-                std::to_string(static_cast<int>(kMinFramesPerSecond)) + " fps silk fills at");
   JointMap input_map;
   if (request.input_profile) {
     input_map = request.input_profile->map;

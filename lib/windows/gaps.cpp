@@ -127,15 +127,15 @@ Gap ParseGap(const std::string& text) {
 
 std::string GapName(const Gap& gap) { return std::to_string(gap.a) + ":" + std::to_string(gap.b); }
 
-std::vector<Gap> ValidateGaps(std::vector<Gap> gaps, int frame_count) {
+std::vector<Gap> ValidateGaps(std::vector<Gap> gaps, int frame_count, int context_frames) {
   if (gaps.empty()) throw Error("no gap given: pass --gap A:B (frames A+1..B-1 are generated)");
   for (const Gap& gap : gaps) {
     if (gap.b <= gap.a + 1) {
       throw Error("gap " + GapName(gap) + " is empty: B must be at least A+2 (frames A+1..B-1 " +
                   "are generated)");
     }
-    if (gap.a < kContextFrames - 1) {
-      throw Error("gap " + GapName(gap) + " needs " + std::to_string(kContextFrames) +
+    if (gap.a < context_frames - 1) {
+      throw Error("gap " + GapName(gap) + " needs " + std::to_string(context_frames) +
                   " context frames before frame " + std::to_string(gap.a) + ", the clip has only " +
                   std::to_string(gap.a + 1));
     }
@@ -154,12 +154,12 @@ std::vector<Gap> ValidateGaps(std::vector<Gap> gaps, int frame_count) {
       throw Error("gaps " + GapName(earlier) + " and " + GapName(later) +
                   " overlap: each gap must be a separate run of frames");
     }
-    const int first_context = later.a - (kContextFrames - 1);
+    const int first_context = later.a - (context_frames - 1);
     if (first_context < earlier.b) {
       throw Error("gap " + GapName(later) + " needs its context " +
                   FrameRange(first_context, later.a) + " outside gap " + GapName(earlier) +
                   " (which generates " + FrameRange(earlier.a + 1, earlier.b - 1) +
-                  "): start it at frame " + std::to_string(earlier.b + kContextFrames - 1) +
+                  "): start it at frame " + std::to_string(earlier.b + context_frames - 1) +
                   " or later");
     }
   }

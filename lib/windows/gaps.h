@@ -34,7 +34,10 @@ std::string GapName(const Gap& gap);  // "A:B"
 // (a < 9); no keyframe after the gap (b >= frame_count); an empty gap (b <= a + 1); two gaps
 // that overlap; a gap whose context frames a-9..a fall inside another gap's generated frames
 // (every gap is filled from the original frames, all at once, so that a model can batch them).
-std::vector<Gap> ValidateGaps(std::vector<Gap> gaps, int frame_count);
+// `context_frames`: the context a gap needs in the clip's own frames (a clip filled at another
+// frame rate than its own, through the joint map, checks the model's context itself).
+std::vector<Gap> ValidateGaps(std::vector<Gap> gaps, int frame_count,
+                              int context_frames = kContextFrames);
 
 // What a model receives for one gap, everything in the clip's world frame.
 //   poses:       frames a-9 .. b, one row per frame (PoseSize(J) columns): rows 0..9 are the
