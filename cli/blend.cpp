@@ -19,6 +19,7 @@
 #include "lib/fill/interpolation_blend.h"
 #include "lib/model/model_file.h"
 #include "lib/model/model_io.h"
+#include "lib/train/corpus.h"
 #include "lib/util/error.h"
 #include "lib/util/text.h"
 #include "lib/windows/subjects.h"
@@ -29,28 +30,15 @@ namespace {
 
 namespace po = boost::program_options;
 
-// The .bvh files of `paths` (folders: their .bvh files; files as given) whose names without
-// .bvh are in `takes`, sorted by path.
+// The files of `paths` (SelectBvhFiles: folders' .bvh files, files as given) whose names
+// without .bvh are in `takes`.
 std::vector<std::string> TakeFiles(const std::vector<std::string>& paths,
                                    const std::vector<std::string>& takes) {
   std::vector<std::string> files;
-  auto consider = [&](const std::filesystem::path& path) {
-    if (!EndsWith(Lower(path.string()), ".bvh")) return;
-    if (std::find(takes.begin(), takes.end(), path.stem().string()) != takes.end())
-      files.push_back(path.string());
-  };
-  for (const std::string& path : paths) {
-    std::error_code error;
-    if (std::filesystem::is_directory(path, error)) {
-      for (const auto& entry : std::filesystem::directory_iterator(path, error))
-        if (entry.is_regular_file()) consider(entry.path());
-    } else if (std::filesystem::is_regular_file(path, error)) {
-      consider(path);
-    } else {
-      throw Error("--data " + path + ": no such file or folder");
-    }
-  }
-  std::sort(files.begin(), files.end());
+  for (const std::string& file : SelectBvhFiles(paths, {}))
+    if (std::find(takes.begin(), takes.end(), std::filesystem::path(file).stem().string()) !=
+        takes.end())
+      files.push_back(file);
   for (const std::string& take : takes) {
     const bool found = std::any_of(files.begin(), files.end(), [&](const std::string& f) {
       return std::filesystem::path(f).stem().string() == take;

@@ -22,6 +22,7 @@
 #include "lib/eval/metrics.h"
 #include "lib/eval/other_rig.h"
 #include "lib/fill/inbetweener.h"
+#include "lib/train/corpus.h"
 #include "lib/util/error.h"
 #include "lib/util/text.h"
 #include "lib/windows/layout.h"
@@ -171,22 +172,6 @@ void PrintJson(const Benchmark& benchmark, const BenchmarkOptions& options,
   std::cout << out.dump(2) << "\n";
 }
 
-// The BVH files of the folders, sorted by path.
-std::vector<std::string> BvhFilesOf(const std::vector<std::string>& folders) {
-  std::vector<std::string> files;
-  for (const std::string& folder : folders) {
-    std::error_code error;
-    if (!std::filesystem::is_directory(folder, error))
-      throw Error("--data " + folder + ": not a folder");
-    for (const auto& entry : std::filesystem::directory_iterator(folder, error))
-      if (entry.is_regular_file() && EndsWith(Lower(entry.path().string()), ".bvh"))
-        files.push_back(entry.path().string());
-  }
-  std::sort(files.begin(), files.end());
-  if (files.empty()) throw Error("--data: no .bvh file in " + folders.front());
-  return files;
-}
-
 // Scores of a model on clips of another rig (lib/eval/other_rig.h), as a table or JSON.
 void PrintOtherRig(const OtherRigEval& eval, const OtherRigEvalOptions& options,
                    const std::vector<std::string>& folders, bool json) {
@@ -307,7 +292,7 @@ int Run(const Args& args) {
   const bool tty = isatty(STDERR_FILENO) != 0;
   // Clips of another rig than the model's are scored through the joint map.
   if (models.size() == 1) {
-    const std::vector<std::string> files = BvhFilesOf(folders);
+    const std::vector<std::string> files = SelectBvhFiles(folders, {});
     auto model = std::make_unique<Inbetweener>(models[0], device);
     if (!SameJointTree(ReadBvhFile(files.front()).skeleton, model->skeleton())) {
       if (condition.key_mid || condition.root_keep)

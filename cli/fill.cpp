@@ -168,12 +168,9 @@ int Run(const Args& args) {
     method.model = model.get();
   }
   std::string method_name = interp ? "interpolation" : "the model " + model_path;
-  if (model) {
-    model->set_interpolation_blend(method.interpolation_blend);
-    if (model->interpolation_blend_on())
-      method_name += " and its interpolation blend (gaps of up to " +
-                     std::to_string(model->interpolation_blend().missing.back()) + " frames)";
-  }
+  if (model && method.interpolation_blend && !model->interpolation_blend().empty())
+    method_name += " and its interpolation blend (gaps of up to " +
+                   std::to_string(model->interpolation_blend().missing.back()) + " frames)";
   Motion root_clip;
   if (root_option == "keep") {
     request.root = RootSource::kKeep;

@@ -387,9 +387,9 @@ std::vector<IkChain> IkChainsOf(const Skeleton& skeleton, const FillRequest& req
 }
 
 FillReport FillClip(Motion* motion, const FillRequest& request, const FillMethod& method) {
-  // A model compares names through JSON.
-  if (method.model) CheckUtf8Names(motion->skeleton, request.clip_name);
   if (method.model && !SameJointTree(motion->skeleton, method.model->skeleton())) {
+    // A model compares names through JSON.
+    CheckUtf8Names(motion->skeleton, request.clip_name);
     CheckMethod(request, method);
     return FillThroughMap(motion, request, method, request.clip_name);
   }
@@ -402,10 +402,11 @@ std::vector<FillReport> FillClips(const std::vector<Motion*>& motions,
   if (motions.size() != requests.size())
     throw Error("fill: " + std::to_string(motions.size()) + " clips but " +
                 std::to_string(requests.size()) + " requests");
+  // Everything is checked before any clip changes: FillMotions checks the filler's output
+  // before it writes, and the interpolated clips are filled after it.
   std::vector<FillReport> reports(motions.size());
   std::vector<MotionFill> fills;
-  std::vector<Motion> copies;  // filled first, so that a failure leaves the clips as they were
-  copies.reserve(motions.size());
+  std::vector<size_t> interpolated;  // clips filled by InterpolateMotionGaps
   PoseFiller filler;
   for (size_t k = 0; k < motions.size(); ++k) {
     const FillRequest& request = requests[k];
@@ -419,9 +420,8 @@ std::vector<FillReport> FillClips(const std::vector<Motion*>& motions,
       throw Error(
           "--foot-lock auto pins the feet through the leg IK: it needs --ik legs or "
           "limbs (or --ik-chains) for BVH input");
-    copies.push_back(motion);
     if (!method.model && !method.filler && !WantsControl(request)) {
-      InterpolateMotionGaps(&copies.back(), reports[k].gaps);
+      interpolated.push_back(k);
       continue;
     }
     // Poses for a model are computed with the rig it was trained with.
@@ -430,14 +430,14 @@ std::vector<FillReport> FillClips(const std::vector<Motion*>& motions,
                                                : DetectFeatureRig(motion);
     const PoseMatrix clip_poses =
         request.root == RootSource::kGenerated ? PoseMatrix() : PosesOf(motion, rig);
-    MotionFill fill{&copies.back(), rig, reports[k].gaps, chains,
+    MotionFill fill{&motion, rig, reports[k].gaps, chains,
                     ControlOf(request, motion.skeleton, rig, clip_poses, reports[k].gaps)};
     if (!filler) filler = FillerOf(method, motion.skeleton, rig);
     else if (method.model) method.model->CheckInput(motion.skeleton, rig);
     fills.push_back(std::move(fill));
   }
   if (!fills.empty()) FillMotions(fills, filler);
-  for (size_t k = 0; k < motions.size(); ++k) *motions[k] = std::move(copies[k]);
+  for (size_t k : interpolated) InterpolateMotionGaps(motions[k], reports[k].gaps);
   return reports;
 }
 
