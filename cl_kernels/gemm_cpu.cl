@@ -143,11 +143,25 @@ __kernel void gemm_block(int m, int n, int k, float alpha, float beta, __global 
                          int a_off, int a_i, int a_k, int a_p, long a_b, __global const float* bm,
                          int b_off, int b_k, int b_p, long b_b, __global float* c, int c_off,
                          int ldc, long c_b, __global const float* bias, int bias_off, int epilogue,
-                         int blocks_first) {
-  // The range's dimension 0 (the one PoCL walks fastest) is the panel, or with blocks_first the
-  // block: consecutive items then share the B panel instead of the A strip.
-  const int panel = get_global_id(blocks_first ? 1 : 0);
-  const int block = get_global_id(blocks_first ? 0 : 1);
+                         int blocks_first, int tile) {
+  // Consecutive items (PoCL walks dimension 0 fastest and hands out runs of it) sweep the panels
+  // for one block, sharing its A strip, or with blocks_first the blocks for one panel, sharing the
+  // B panel. The swept dimension goes in tiles of `tile` (dimension 0 then numbers blocks x
+  // panels): a tile's panels (or strips) stay in the core's L2 while every block (or panel) of
+  // the other dimension sweeps them. tile 0: dimension 0 is the swept one, 1 the other.
+  int panel, block;
+  if (tile > 0) {
+    const int blocks = (m + MR - 1) / MR, panels = (n + NR - 1) / NR;
+    const int swept = blocks_first ? blocks : panels, outer = blocks_first ? panels : blocks;
+    const int id = get_global_id(0), t = id / (tile * outer), r = id - t * tile * outer;
+    const int w = min(tile, swept - t * tile);
+    const int s = t * tile + r % w, o = r / w;
+    panel = blocks_first ? o : s;
+    block = blocks_first ? s : o;
+  } else {
+    panel = get_global_id(blocks_first ? 1 : 0);
+    block = get_global_id(blocks_first ? 0 : 1);
+  }
   const int b = get_global_id(2);
   const int i0 = block * MR, j0 = panel * NR;
   if (i0 >= m || j0 >= n) return;

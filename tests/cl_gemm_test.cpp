@@ -192,6 +192,18 @@ TEST(GemmBackends, LongKChunkedAndSplit) {
   ExpectBothBackends(cases, 1e-5);
 }
 
+TEST(GemmBackends, TiledSweepsAndOnePassC) {
+  // A swept operand beyond 1 MB per chunk goes in tiles (the last one narrower); a C of 2^21
+  // floats or more with op(A) not transposed is written in one pass over k (lib/compute/gemm_cpu.cpp).
+  std::vector<GemmCase> cases = {
+      {"tiled panels 700x600x1024 nt", 1, 700, 600, 1024, false, true},
+      {"tiled blocks 530x610x1024 tn alpha beta views", 1, 530, 610, 1024, true, false, 0.5f,
+       -0.75f, 3},
+      {"one pass, tiled 2053x1022x520 nn beta", 1, 2053, 1022, 520, false, false, 1.0f, 1.0f},
+  };
+  ExpectBothBackends(cases, 1e-5);
+}
+
 TEST(GemmBackends, BatchesWithGapsAndOddSizes) {
   std::vector<GemmCase> cases;
   for (int t = 0; t < 4; ++t) {

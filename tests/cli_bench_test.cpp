@@ -86,6 +86,16 @@ TEST(CliBench, TinyJsonHasEveryMeasurement) {
     EXPECT_LE(minimum, median) << name;
   }
   EXPECT_NEAR(j.at("train_samples_per_second").get<double>(), 64 / train, 1e-6 * (64 / train));
+  // The step's GEMM work set against the FMA peak measured in the same run.
+  const double peak = j.at("fma_peak_gflops"), gflop = j.at("train_step_gemm_gflop");
+  EXPECT_GT(peak, 0.0);
+  // Forward x 3 for tiny at batch 64 x 41 (2624 rows, 4 heads of 16): per layer the projections
+  // (3 + 1 + 2 x 4) 64 x 64 per row, q k^T and p v, q R^T over 81 offsets; input and output.
+  const double per_layer = 2.0 * 2624 * 64 * 768 + 2.0 * 256 * 41 * 41 * 16 * 2 +
+                           2.0 * 256 * 41 * 81 * 16;
+  EXPECT_NEAR(gflop, 3 * (2 * per_layer + 2.0 * 2624 * (411 * 64 + 64 * 202)) * 1e-9, 1e-9);
+  EXPECT_NEAR(j.at("train_step_peak_fraction").get<double>(), gflop / train / peak,
+              1e-9 * gflop / train / peak);
 
   // Parameters as torch_reference.py counts them for tiny, at the shipped model's widths (d_in
   // 411, d_out 202 for J = 22): inp 411*64+64, relpos (16+16) + 1 + (16*16+16), per layer

@@ -46,11 +46,23 @@ constexpr int64_t kMinRowsForCompiledLd = 512;
 // k beyond this is cut into balanced chunks; calls with fewer blocks than kSplitTiles and a long
 // k compute pieces of k side by side.
 constexpr int64_t kMaxChunk = 512;
+// A C of this many floats (8 MB) or more is written once, in one pass over k, when op(A) is not
+// transposed: every further chunk would read and write all of C again. Measured on the paper
+// preset's projections (2624 x 4096 x 1024 NT: 244 -> 270-284 GFLOP/s; the train step 3-5 %
+// faster in 5 of 5 alternated pairs); the weight gradients (op(A) transposed) keep their chunks
+// (3072 x 1024 x 2624 TN: 230 in chunks, 192 in one pass).
+constexpr int64_t kOnePassFloats = int64_t{2} << 20;
 constexpr int64_t kSplitTiles = 32;
 // A source with contiguous columns is packed by items of kPackGroupPanels panels' worth of
 // columns, so that an item reads whole cache lines; rows per item kSumRows when it also sums
 // the columns (the row block of linear.cpp's ColumnSum, so db is summed in the same order).
 constexpr int64_t kPackGroupPanels = 8;
+// The bytes of the swept operand (B panels, or A strips with blocks_first) that one sweep keeps
+// in a core's cache: half of a 2 MiB L2. Beyond it the swept dimension goes in tiles (see
+// gemm_block). Measured on the paper preset, whose swept operands are 2-8 MB: its projections
+// 2-10 % faster per shape; with one-pass C (kOnePassFloats) the train step 8-14 % faster than
+// one-pass C without tiles. The small preset's swept operands fit: no tiles there.
+constexpr int64_t kTileBytes = int64_t{1} << 20;
 constexpr int64_t kSumRows = 64;
 
 int AsInt(int64_t v, const GemmCall& call) {
@@ -205,6 +217,16 @@ bool CpuGemm(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer* pack
     bv = {call.b.buffer, call.b.offset, b_k, 1, kNr, call.ob.batch_stride};
   }
 
+  // Long k in chunks, one after the other: a chunk's panels stay in cache for all its blocks.
+  const bool one_pass = !ta && m * n * batch >= kOnePassFloats;
+  const int64_t chunks = one_pass ? 1 : CeilDiv(k, kMaxChunk);
+  const int64_t chunk = CeilDiv(CeilDiv(k, chunks), 16) * 16;
+  // The swept operand's tile: as many panels (or A strips) of one chunk as fit kTileBytes.
+  const int64_t swept_bytes = std::min(chunk, k) * (blocks_first ? kMr : kNr) * 4;
+  const int64_t swept_count = blocks_first ? blocks : panels;
+  const int64_t tile_count = std::max<int64_t>(1, kTileBytes / swept_bytes);
+  const int64_t tile = tile_count < swept_count ? tile_count : 0;
+
   // A row-major A of many rows gets its leading dimension compiled in (one program per ld).
   const bool a_ld = !ta && m * batch >= kMinRowsForCompiledLd;
   const std::string defines = pack_a ? kPackedADefines
@@ -226,12 +248,16 @@ bool CpuGemm(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer* pack
         b_view.buffer, AsInt(b_view.offset + k0 * b_view.step_k, call), AsInt(b_view.step_k, call),
         AsInt(b_view.panel, call), static_cast<cl_long>(b_view.batch), c, AsInt(c_offset, call),
         AsInt(ldc, call), static_cast<cl_long>(c_batch), mode ? epilogue.bias->buffer : c,
-        mode ? AsInt(epilogue.bias->offset, call) : 0, mode, blocks_first ? 1 : 0);
+        mode ? AsInt(epilogue.bias->offset, call) : 0, mode, blocks_first ? 1 : 0,
+        AsInt(tile, call));
     // One item per work-group: PoCL runs each as plain code (local sizes 2x1, 1x2, 1x4 and 8x1
     // measured no faster on the small train step).
-    const size_t first = static_cast<size_t>(blocks_first ? blocks : panels);
-    const size_t second = static_cast<size_t>(blocks_first ? panels : blocks);
-    rt.queue().Enqueue(kernel, {first, second, static_cast<size_t>(count)}, {1, 1, 1});
+    const size_t swept = static_cast<size_t>(blocks_first ? blocks : panels);
+    const size_t outer = static_cast<size_t>(blocks_first ? panels : blocks);
+    if (tile > 0)
+      rt.queue().Enqueue(kernel, {swept * outer, 1, static_cast<size_t>(count)}, {1, 1, 1});
+    else
+      rt.queue().Enqueue(kernel, {swept, outer, static_cast<size_t>(count)}, {1, 1, 1});
   };
 
   if (split) {
@@ -253,9 +279,7 @@ bool CpuGemm(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer* pack
     rt.Launch2D(sum, static_cast<size_t>(n), static_cast<size_t>(m));
     return false;
   }
-  // Long k in chunks, one after the other: a chunk's panels stay in cache for all its blocks.
-  const int64_t chunks = CeilDiv(k, kMaxChunk);
-  const int64_t chunk = CeilDiv(CeilDiv(k, chunks), 16) * 16;
+
   for (int64_t k0 = 0; k0 < k; k0 += chunk) {
     launch(av, bv, k0, std::min(chunk, k - k0), batch, k0 == 0 ? call.beta : 1.0f, call.c.buffer,
            call.c.offset, call.oc.ld, call.oc.batch_stride, call.alpha, k0 + chunk >= k);

@@ -104,6 +104,27 @@ void MeasureGemm(cl::Runtime& rt, GemmMeasurement& g, const std::vector<std::str
   rt.set_gemm_backend(previous);
 }
 
+constexpr double kPeakLaunchSeconds = 0.05;
+
+// The device's float FMA rate in FLOP/s: the best of `repeats` (at least 5) launches of the register-only
+// loop (FmaPeakRun), each about kPeakLaunchSeconds long, over 16 items per compute unit.
+double MeasureFmaPeak(const cl::Runtime& rt, int repeats) {
+  const int items = static_cast<int>(std::max<cl_uint>(1, rt.device().compute_units) * 16);
+  auto seconds = [&](int iterations) {
+    const auto start = Clock::now();
+    FmaPeakRun(rt, items, iterations);
+    return std::chrono::duration<double>(Clock::now() - start).count();
+  };
+  seconds(64);  // compiles and warms up
+  const int probe = 4096;
+  const double probe_seconds = std::max(seconds(probe), 1e-6);
+  const int iterations = static_cast<int>(
+      std::clamp(probe * kPeakLaunchSeconds / probe_seconds, double{probe}, 1e9));
+  double best = 0;
+  for (int r = 0; r < std::max(repeats, 5); ++r) best = std::max(best, 1.0 / seconds(iterations));
+  return best * FmaPeakFlops(items, iterations);
+}
+
 // Multiply-adds x 2 of the GEMMs of one forward (the relative-position table's tiny MLP aside).
 double ForwardGemmFlops(const ModelConfig& c, int64_t batch, int64_t frames) {
   const double rows = static_cast<double>(batch * frames), d = c.d_model, t = frames;
@@ -162,6 +183,20 @@ void ApplyClblastOverride(const cl::Runtime& rt, const std::string& text) {
 }
 
 }  // namespace
+
+std::vector<float> FmaPeakRun(const cl::Runtime& rt, int items, int iterations, float scale,
+                              float shift) {
+  cl::Kernel kernel = rt.GetKernel("peak.cl", "fma_peak",
+                                   "#define PEAK_CHAINS " + std::to_string(kFmaPeakChains) + "\n");
+  Tensor out = MakeTensor(rt, {int64_t{items}});
+  kernel.SetArgs(iterations, scale, shift, out.buffer);
+  rt.queue().Enqueue(kernel, {static_cast<size_t>(items)}, {1});
+  return Download(rt, out);  // waits for the kernel
+}
+
+double FmaPeakFlops(int items, int iterations) {
+  return double{1} * items * iterations * kFmaPeakChains * 16 * 2;
+}
 
 std::vector<GemmMeasurement> StepGemms(const ModelConfig& c, int64_t batch, int64_t frames) {
   const int64_t rows = batch * frames, d = c.d_model, bh = batch * c.heads, dh = c.d_head();
@@ -294,6 +329,7 @@ BenchResult RunBench(const BenchOptions& options) {
     result.forward_min_seconds = t.minimum;
   }
   if (Wanted(options, "train")) {
+    result.fma_peak_flops = MeasureFmaPeak(rt, options.repeats);
     int64_t step = 0;  // each repeat draws its own dropout masks, as training's steps do
     const Timing t = TimeRepeats(rt, options.repeats, 1, [&] {
       arena.Reset();
@@ -384,6 +420,11 @@ nlohmann::json BenchJson(const BenchResult& r) {
        r.train_step_seconds > 0
            ? nlohmann::json(r.train_step_gemm_flops * 1e-9 / r.train_step_seconds)
            : nullptr},
+      {"fma_peak_gflops", r.fma_peak_flops > 0 ? nlohmann::json(r.fma_peak_flops * 1e-9) : nullptr},
+      {"train_step_peak_fraction",
+       r.train_step_seconds > 0 && r.fma_peak_flops > 0
+           ? nlohmann::json(r.train_step_gemm_flops / r.train_step_seconds / r.fma_peak_flops)
+           : nullptr},
       {"fill_1_seconds", seconds(r.fill_1_seconds)},
       {"fill_1_min_seconds", seconds(r.fill_1_min_seconds)},
       {"fill_batch_windows", r.fill_batch_windows},
@@ -454,11 +495,16 @@ std::string BenchTable(const BenchResult& r) {
   };
   row("forward", r.forward_seconds, r.forward_min_seconds);
   if (r.train_step_seconds > 0) {
-    char extra[96];
-    std::snprintf(extra, sizeof extra, "%.0f samples/s, %.1f GFLOP/s of GEMM work",
-                  r.train_samples_per_second(),
-                  r.train_step_gemm_flops * 1e-9 / r.train_step_seconds);
+    char extra[160];
+    const double rate = r.train_step_gemm_flops / r.train_step_seconds;
+    std::snprintf(extra, sizeof extra, "%.0f samples/s, %.1f GFLOP/s of GEMM work (%.0f %% of the FMA peak)",
+                  r.train_samples_per_second(), rate * 1e-9, 100 * rate / r.fma_peak_flops);
     row("train step", r.train_step_seconds, r.train_step_min_seconds, extra);
+    std::snprintf(line, sizeof line,
+                  "%-26s %8.1f GFLOP/s  (a register-only float16 FMA loop on the device, this run; "
+                  "%.1f GFLOP of GEMM work per step)\n",
+                  "FMA peak", r.fma_peak_flops * 1e-9, r.train_step_gemm_flops * 1e-9);
+    out << line;
   }
   row("fill, 1 window", r.fill_1_seconds, r.fill_1_min_seconds);
   const std::string fill_batch = "fill, " + std::to_string(r.fill_batch_windows) + " windows";

@@ -87,6 +87,9 @@ struct BenchResult {
   double train_samples_per_second() const;
   // Model FLOPs of one training step's GEMMs (forward 1x, backward 2x) and the rate achieved.
   double train_step_gemm_flops = 0;
+  // The device's float FMA rate measured in the same run (cl_kernels/peak.cl; with the train
+  // section), in FLOP/s: what train_step_gemm_flops / train_step_seconds is set against.
+  double fma_peak_flops = 0;
 };
 
 // The feature layout of the shipped model (models/silk-small-lafan1.safetensors): root-space
@@ -96,6 +99,16 @@ DataOptions ShippedDataOptions();
 // `joints` joints, d_in = InputFeatureCount and d_out = OutputFeatureCount (lib/windows/layout.h)
 // of ShippedDataOptions: 411 and 202 for LaFAN1's 22. Throws silk::Error for an unknown preset.
 ModelConfig BenchModelConfig(const std::string& preset, int joints);
+
+// The FMA peak's loop (cl_kernels/peak.cl): `items` work-items, each `iterations` rounds of
+// kFmaPeakChains independent float16 chains acc = fma(acc, scale, shift) from acc = 1e-3 (item +
+// chain) in every lane; returns each item's sum over its chains and lanes. FmaPeakFlops counts
+// the floating-point operations of such a run. 24 chains of 16 floats keep two AVX-512 FMA
+// units busy through a 4-cycle latency and leave registers for the loop.
+inline constexpr int kFmaPeakChains = 24;
+std::vector<float> FmaPeakRun(const cl::Runtime& rt, int items, int iterations,
+                              float scale = 0.999f, float shift = 1e-3f);
+double FmaPeakFlops(int items, int iterations);
 
 // Every GEMM of one training step of `config` with `batch` windows of `frames` frames: the
 // Linear layers' forward (x W^T) and backward (dy W, dy^T x) products and the attention's, in
