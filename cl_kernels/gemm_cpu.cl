@@ -5,11 +5,11 @@
 // op(A) and one NR-column panel of op(B) over k. NR = 16 * NV.
 //
 // Specialised by prepended #defines (lib/compute/gemm_cpu.cpp): MR (rows per block), NV (float16
-// vectors per row of a block); A_COLUMNS and A_PADDED, or A_LD (the loops over k of gemm_block).
-// Strides are in floats. See docs/runtime.md, "GEMM backends".
+// vectors per row of a block), PACK_GROUP (panels per item of pack_row_strips); A_COLUMNS and
+// A_PADDED, or A_LD (the loops over k of gemm_block). Strides are in floats. See docs/runtime.md, "GEMM backends".
 
-#if !defined(MR) || !defined(NV)
-#error "MR and NV must be defined (prepended by lib/compute/gemm_cpu.cpp)"
+#if !defined(MR) || !defined(NV) || !defined(PACK_GROUP)
+#error "MR, NV and PACK_GROUP must be defined (prepended by lib/compute/gemm_cpu.cpp)"
 #endif
 #define NR (16 * NV)
 
@@ -123,6 +123,83 @@ __kernel void pack_row_panels(__global const float* src, int src_off, int s_k, l
           if (j0 + j + 1 < n) out[1] = sum.s1;
           if (j0 + j + 2 < n) out[2] = sum.s2;
         }
+      }
+    }
+  }
+}
+
+// pack_row_panels for A's MR-row panels (width MR, batch 1): the same layout, sums and mask,
+// but row by row. Item (group, kb) reads rows rows_per_item * kb .. + rows_per_item - 1 of
+// PACK_GROUP consecutive panels (PACK_GROUP * MR contiguous floats per row, so each row is read
+// as whole cache lines at once) and writes each row's MR-float pieces into its panels, keeping
+// the column sums in registers; every sum adds its rows in row order, as pack_row_panels does.
+__kernel void pack_row_strips(__global const float* src, int src_off, int s_k, int k, int n,
+                              __global float* dst, int dst_off, int rows_per_item,
+                              __global float* partial, int partial_off, int sums,
+                              __global const float* mask, int mask_off, __global float* masked,
+                              int masked_off, int use_mask) {
+  const int group = get_global_id(0), kb = get_global_id(1);
+  const int k0 = kb * rows_per_item, j0 = group * PACK_GROUP * MR;
+  if (k0 >= k || j0 >= n) return;
+  const int kn = min(rows_per_item, k - k0);
+  float4 sum[PACK_GROUP][MR / 4];
+#pragma unroll
+  for (int p = 0; p < PACK_GROUP; ++p) {
+#pragma unroll
+    for (int q = 0; q < MR / 4; ++q) sum[p][q] = 0.0f;
+  }
+  __global float* d = dst + dst_off + ((long)(j0 / MR) * k + k0) * MR;
+  for (int t = 0; t < kn; ++t) {
+    const long at = (long)(k0 + t) * s_k + j0;
+    __global const float* row = src + src_off + at;
+    __global const float* y = mask + mask_off + at;
+    __global float* g = masked + masked_off + at;
+#pragma unroll
+    for (int p = 0; p < PACK_GROUP; ++p) {
+      const int c0 = j0 + p * MR;  // the panel's first column
+      if (c0 >= n) break;
+      __global float* out = d + (long)p * k * MR + t * MR;
+      if (c0 + MR <= n) {
+#pragma unroll
+        for (int q = 0; q < MR / 4; ++q) {
+          float4 v = vload4(0, row + p * MR + 4 * q);
+          if (use_mask) {
+            v = select((float4)(0.0f), v, isgreater(vload4(0, y + p * MR + 4 * q), 0.0f));
+            vstore4(v, 0, g + p * MR + 4 * q);
+          }
+          vstore4(v, 0, out + 4 * q);
+          sum[p][q] += v;
+        }
+      } else {  // the matrix's last, partial panel: zero past column n
+        float piece[MR];
+        for (int c = 0; c < MR; ++c) {
+          const int j = p * MR + c;
+          float v = c0 + c < n ? row[j] : 0.0f;
+          if (use_mask && c0 + c < n) g[j] = v = y[j] > 0.0f ? v : 0.0f;
+          piece[c] = v;
+        }
+#pragma unroll
+        for (int q = 0; q < MR / 4; ++q) {
+          const float4 v = vload4(q, piece);
+          vstore4(v, 0, out + 4 * q);
+          sum[p][q] += v;
+        }
+      }
+    }
+  }
+  if (!sums) return;
+  __global float* out = partial + partial_off + (long)kb * n;
+#pragma unroll
+  for (int p = 0; p < PACK_GROUP; ++p) {
+#pragma unroll
+    for (int q = 0; q < MR / 4; ++q) {
+      const int j = j0 + p * MR + 4 * q;
+      if (j + 4 <= n) {
+        vstore4(sum[p][q], 0, out + j);
+      } else {
+        if (j < n) out[j] = sum[p][q].s0;
+        if (j + 1 < n) out[j + 1] = sum[p][q].s1;
+        if (j + 2 < n) out[j + 2] = sum[p][q].s2;
       }
     }
   }

@@ -24,9 +24,16 @@ namespace {
 constexpr int kMr = 12;
 constexpr int kNv = 2;
 constexpr int kNr = 16 * kNv;
-// MR and NV for gemm_cpu.cl, which has no defaults: these constants are their one definition.
-const std::string kDefines =
-    "#define MR " + std::to_string(kMr) + "\n#define NV " + std::to_string(kNv) + "\n";
+// A source with contiguous columns is packed by items of kPackGroupPanels panels' worth of
+// columns, so that an item reads whole cache lines; rows per item kSumRows when it also sums
+// the columns (the row block of linear.cpp's ColumnSum, so db is summed in the same order).
+constexpr int64_t kPackGroupPanels = 8;
+constexpr int64_t kSumRows = 64;
+// MR, NV and PACK_GROUP for gemm_cpu.cl, which has no defaults: these constants are their one
+// definition.
+const std::string kDefines = "#define MR " + std::to_string(kMr) + "\n#define NV " +
+                             std::to_string(kNv) + "\n#define PACK_GROUP " +
+                             std::to_string(kPackGroupPanels) + "\n";
 // The block kernel for an op(A) whose k steps are MR consecutive floats (see gemm_block): packed
 // (zero past row m), or transposed and read in place.
 const std::string kPackedADefines = kDefines + "#define A_COLUMNS 1\n#define A_PADDED 1\n";
@@ -46,24 +53,19 @@ constexpr int64_t kMinRowsForCompiledLd = 512;
 // k beyond this is cut into balanced chunks; calls with fewer blocks than kSplitTiles and a long
 // k compute pieces of k side by side.
 constexpr int64_t kMaxChunk = 512;
+constexpr int64_t kSplitTiles = 32;
 // A C of this many floats (8 MB) or more is written once, in one pass over k, when op(A) is not
 // transposed: every further chunk would read and write all of C again. Measured on the paper
 // preset's projections (2624 x 4096 x 1024 NT: 244 -> 270-284 GFLOP/s; the train step 3-5 %
 // faster in 5 of 5 alternated pairs); the weight gradients (op(A) transposed) keep their chunks
 // (3072 x 1024 x 2624 TN: 230 in chunks, 192 in one pass).
 constexpr int64_t kOnePassFloats = int64_t{2} << 20;
-constexpr int64_t kSplitTiles = 32;
-// A source with contiguous columns is packed by items of kPackGroupPanels panels' worth of
-// columns, so that an item reads whole cache lines; rows per item kSumRows when it also sums
-// the columns (the row block of linear.cpp's ColumnSum, so db is summed in the same order).
-constexpr int64_t kPackGroupPanels = 8;
 // The bytes of the swept operand (B panels, or A strips with blocks_first) that one sweep keeps
 // in a core's cache: half of a 2 MiB L2. Beyond it the swept dimension goes in tiles (see
 // gemm_block). Measured on the paper preset, whose swept operands are 2-8 MB: its projections
 // 2-10 % faster per shape; with one-pass C (kOnePassFloats) the train step 8-14 % faster than
 // one-pass C without tiles. The small preset's swept operands fit: no tiles there.
 constexpr int64_t kTileBytes = int64_t{1} << 20;
-constexpr int64_t kSumRows = 64;
 
 int AsInt(int64_t v, const GemmCall& call) {
   if (v > INT_MAX || v < INT_MIN)
@@ -90,6 +92,23 @@ void Pack(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer& src, in
           const cl::Buffer& dst, int64_t dst_offset, const PackExtras& extras = {}) {
   const int64_t sums_at = extras.sums_at;
   const int64_t panels = CeilDiv(n, width);
+  if (s_j == 1 && width == kMr && call.batch == 1) {
+    // A's panels (a transposed A, e.g. the dy^T of a weight gradient), row by row.
+    const int64_t rows = sums_at >= 0 ? kSumRows : 16;
+    cl::Kernel kernel = rt.GetKernel("gemm_cpu.cl", "pack_row_strips", kDefines);
+    kernel.SetArgs(src, AsInt(offset, call), AsInt(s_k, call), AsInt(k, call), AsInt(n, call), dst,
+                   AsInt(dst_offset, call), AsInt(rows, call), dst,
+                   AsInt(std::max<int64_t>(sums_at, 0), call), sums_at >= 0 ? 1 : 0,
+                   extras.mask ? extras.mask->buffer : src,
+                   extras.mask ? extras.mask->offset_arg() : 0,
+                   extras.masked ? extras.masked->buffer : dst,
+                   extras.masked ? extras.masked->offset_arg() : 0, extras.mask ? 1 : 0);
+    rt.queue().Enqueue(kernel,
+                       {static_cast<size_t>(CeilDiv(panels, kPackGroupPanels)),
+                        static_cast<size_t>(CeilDiv(k, rows)), 1},
+                       {1, 1, 1});
+    return;
+  }
   if (s_j == 1) {
     // Rows per item: the column sums' block (kSumRows) when summing, else 16.
     const int64_t rows = sums_at >= 0 ? kSumRows : 16;
