@@ -323,7 +323,8 @@ TEST_P(AttentionShapes, ForwardBackwardMatchDoubleReferenceAndFiniteDifferences)
     SCOPED_TRACE(RowLayoutName(layout));
     CheckAttention(c, layout, AttentionPath::kProducts);
   }
-  if (c.d_head % 16 == 0 && c.d_head <= 64 && c.length <= RelativeAttention::kMaxFusedLength) {
+  if (c.d_head % 16 == 0 && c.d_head <= RelativeAttention::kMaxFusedHead &&
+      c.length <= RelativeAttention::kMaxFusedLength) {
     SCOPED_TRACE("fused");
     CheckAttention(c, RowLayout::kAuto, AttentionPath::kFused);
   }
@@ -334,9 +335,11 @@ INSTANTIATE_TEST_SUITE_P(Shapes, AttentionShapes,
                                            Case{3, 64, 2, 5}, Case{1, 64, 4, 16},
                                            Case{1, 300, 1, 4},
                                            // the fused path: the small preset's heads, one
-                                           // key, keys in 4 vectors, d_head 64
+                                           // key, keys in 4 vectors, d_head 64 and the
+                                           // paper preset's 128
                                            Case{3, 41, 8, 32}, Case{2, 1, 2, 16},
-                                           Case{2, 50, 2, 16}, Case{2, 17, 3, 64}),
+                                           Case{2, 50, 2, 16}, Case{2, 17, 3, 64},
+                                           Case{2, 41, 2, 128}, Case{1, 64, 1, 128}),
                          [](const ::testing::TestParamInfo<Case>& info) {
                            const Case& c = info.param;
                            return "B" + std::to_string(c.batch) + "_T" + std::to_string(c.length) +

@@ -155,9 +155,10 @@ Tensor RelativeAttention::Forward(Arena& arena, const Tensor& qkv, const Tensor&
   length_ = length;
   d_head_ = d_head;
   table_ = table;
-  const bool fits = d_head % 16 == 0 && d_head <= 64 && length <= kMaxFusedLength;
+  const bool fits = d_head % 16 == 0 && d_head <= kMaxFusedHead && length <= kMaxFusedLength;
   Require(path_ != AttentionPath::kFused || fits,
-          "the fused path needs d_head a multiple of 16 up to 64 and T <= " +
+          "the fused path needs d_head a multiple of 16 up to " + std::to_string(kMaxFusedHead) +
+              " and T <= " +
               std::to_string(kMaxFusedLength) + ", got d_head " + std::to_string(d_head) + ", T " +
               std::to_string(length));
   fused_ = path_ == AttentionPath::kFused ||

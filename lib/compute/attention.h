@@ -70,7 +70,7 @@ class RelativePositionTable {
 
 // How RelativeAttention computes: kProducts, batched GEMMs per head around the softmax kernels
 // (heads copied out of qkv and back); kFused, one item per window and head that does the whole
-// attention in cache (cl_kernels/attention_cpu.cl; d_head a multiple of 16 up to 64, T up to
+// attention in cache (cl_kernels/attention_cpu.cl; d_head a multiple of 16 up to kMaxFusedHead, T up to
 // kMaxFusedLength); kAuto, kFused where it applies on the `cpu` GEMM backend (CPU devices),
 // else kProducts.
 enum class AttentionPath { kAuto, kProducts, kFused };
@@ -81,6 +81,7 @@ enum class AttentionPath { kAuto, kProducts, kFused };
 class RelativeAttention {
  public:
   static constexpr int kMaxFusedLength = 64;
+  static constexpr int kMaxFusedHead = 128;  // d_head, a multiple of 16
 
   RelativeAttention(const cl::Runtime& rt, int num_heads);
 
