@@ -210,12 +210,71 @@ TEST(GemmBackends, BatchesWithGapsAndOddSizes) {
     const bool ta = t & 1, tb = t & 2;
     const std::string suffix = std::string(ta ? " ta" : "") + (tb ? " tb" : "");
     cases.push_back({"batched 9x(41x41x32)" + suffix, 9, 41, 41, 32, ta, tb});
+    // CLBlast's indirect kernel (64^3 and up on PoCL's tuning) from an unaligned offset
+    cases.push_back({"batched 2x(64x64x64) gaps" + suffix, 2, 64, 64, 64, ta, tb, 1.0f, 0.0f, 1});
     cases.push_back({"batched 5x(7x13x5) gaps" + suffix, 5, 7, 13, 5, ta, tb, 1.5f, 0.25f, 2});
     cases.push_back({"batched 3x(29x47x600) gaps" + suffix, 3, 29, 47, 600, ta, tb, 1.0f, 0.0f, 1});
     // 13 x 41 = 533 rows in all: the compiled-ld kernel, per batch
     cases.push_back({"batched 13x(41x33x41) gaps" + suffix, 13, 41, 33, 41, ta, tb, 1.0f, 0.5f, 3});
   }
   ExpectBothBackends(cases, 1e-5);
+}
+
+// Batched operands stored contiguously (ld = columns, no gaps) at nonzero offsets of one
+// buffer, aligned for a sub-buffer or not: what attention's per-head products pass, at sizes
+// where CLBlast takes its indirect kernel (64^3 and up on PoCL's tuning), which reads no copy of
+// such operands and got every product wrong from a nonzero offset.
+TEST(GemmBackends, BatchedContiguousOperandsAtOffsets) {
+  const cl::GemmBackend previous = Rt().gemm_backend();
+  for (const cl::GemmBackend backend : {cl::GemmBackend::kCpu, cl::GemmBackend::kClblast}) {
+    Rt().set_gemm_backend(backend);
+    double worst = 0;
+    for (const int64_t shift : {int64_t{0}, int64_t{64}, int64_t{7}}) {
+      for (int t = 0; t < 4; ++t) {
+        const bool ta = t & 1, tb = t & 2;
+        const int64_t batch = 3, m = 64, n = 128, k = 64;
+        const int64_t a_at = shift, b_at = a_at + batch * m * k + shift;
+        const int64_t c_at = b_at + batch * k * n + shift, total = c_at + batch * m * n;
+        const std::vector<float> host = test::RandomVector(static_cast<size_t>(total), 17 + t);
+        const Tensor buffer = test::UploadTensor({total}, host);
+        auto view = [&](int64_t at, int64_t rows, int64_t cols) {
+          Tensor v = buffer;
+          v.offset = at;
+          v.rank = 3;
+          v.shape = {batch, rows, cols, 0};
+          v.strides = {rows * cols, cols, 1, 0};
+          return v;
+        };
+        GemmBatched(Rt(), ta ? Transpose::kYes : Transpose::kNo,
+                    tb ? Transpose::kYes : Transpose::kNo, 1.0f,
+                    ta ? view(a_at, k, m) : view(a_at, m, k),
+                    tb ? view(b_at, n, k) : view(b_at, k, n), 0.0f, view(c_at, m, n));
+        const std::vector<float> got_all = Download(Rt(), buffer);
+        std::vector<float> got;
+        std::vector<double> want;
+        for (int64_t bi = 0; bi < batch; ++bi) {
+          for (int64_t i = 0; i < m; ++i) {
+            for (int64_t j = 0; j < n; ++j) {
+              double sum = 0;
+              for (int64_t p = 0; p < k; ++p) {
+                const double av = host[a_at + bi * m * k + (ta ? p * m + i : i * k + p)];
+                const double bv = host[b_at + bi * k * n + (tb ? j * k + p : p * n + j)];
+                sum += av * bv;
+              }
+              want.push_back(sum);
+              got.push_back(got_all[c_at + (bi * m + i) * n + j]);
+            }
+          }
+        }
+        const double error = test::RelativeError(got, want);
+        EXPECT_LE(error, 1e-5) << cl::GemmBackendName(backend) << " offset step " << shift
+                               << (ta ? " ta" : "") << (tb ? " tb" : "");
+        worst = std::max(worst, error);
+      }
+    }
+    test::Report(std::string(cl::GemmBackendName(backend)) + ": batched at offsets", worst);
+  }
+  Rt().set_gemm_backend(previous);
 }
 
 TEST(GemmBackends, ChoiceByNameEnvironmentAndDeviceType) {

@@ -78,10 +78,12 @@ struct Located {
   size_t offset;
 };
 
-Located AtZeroOffset(const cl::Runtime& rt, const Tensor& t, const Operand& o) {
+Located AtZeroOffset(const cl::Runtime& rt, const Tensor& t, const Operand& o, int64_t batch) {
   const size_t origin = static_cast<size_t>(t.offset) * sizeof(float);
   // Exactly the operand's extent, so that the sub-buffers of one call never overlap.
-  const size_t extent = static_cast<size_t>((o.rows - 1) * o.ld + o.cols) * sizeof(float);
+  const size_t extent =
+      static_cast<size_t>((batch - 1) * o.batch_stride + (o.rows - 1) * o.ld + o.cols) *
+      sizeof(float);
   const size_t align = rt.device().base_address_align_bytes;
   if (origin == 0 || align == 0 || origin % align != 0 || origin + extent > t.buffer.bytes())
     return {cl::Buffer(), t.buffer.get(), static_cast<size_t>(t.offset)};
@@ -101,16 +103,37 @@ void ClblastGemm(const cl::Runtime& rt, const GemmCall& call) {
   // inputs); column-major, C is written in place and the weight-gradient GEMMs (dW = dy^T x)
   // need no copy at all. See docs/performance.md, "GEMM layout".
   clblast::StatusCode status;
+  const int64_t batch = call.batched ? call.batch : 1;
+  const Located la = AtZeroOffset(rt, call.a, call.oa, batch),
+                lb = AtZeroOffset(rt, call.b, call.ob, batch),
+                lc = AtZeroOffset(rt, call.c, call.oc, batch);
+  if (call.batched && (la.offset || lb.offset || lc.offset)) {
+    // CLBlast's strided-batched GEMM computes wrong products from operands at a nonzero offset
+    // once it takes its indirect kernel (measured on PoCL: 64 x 64 x 64 per batch, every result
+    // off; CLBlast 1.5.3), so an operand that cannot start a sub-buffer (an offset off the
+    // base-address alignment) takes one GEMM per batch instead.
+    for (int64_t i = 0; i < call.batch; ++i) {
+      auto one = [&](const Tensor& t, const Operand& o) {
+        Tensor v = t;
+        v.offset = t.offset + i * o.batch_stride;
+        v.rank = 2;
+        v.shape = {o.rows, o.cols, 0, 0};
+        v.strides = {o.ld, 1, 0, 0};
+        return v;
+      };
+      const Tensor a = one(call.a, call.oa), b = one(call.b, call.ob), c = one(call.c, call.oc);
+      ClblastGemm(rt, GemmCall{call.ta, call.tb, call.alpha, call.beta, a, b, c, call.oa, call.ob,
+                               call.oc, call.m, call.n, call.k, 1, false});
+    }
+    return;
+  }
   if (call.batched) {
     status = clblast::GemmStridedBatched<float>(
         clblast::Layout::kColMajor, ToClblast(call.tb), ToClblast(call.ta), call.n, call.m, call.k,
-        call.alpha, call.b.buffer.get(), call.b.offset, call.ob.ld, call.ob.batch_stride,
-        call.a.buffer.get(), call.a.offset, call.oa.ld, call.oa.batch_stride, call.beta,
-        call.c.buffer.get(), call.c.offset, call.oc.ld, call.oc.batch_stride, call.batch, &queue,
-        nullptr);
+        call.alpha, lb.mem, lb.offset, call.ob.ld, call.ob.batch_stride, la.mem, la.offset,
+        call.oa.ld, call.oa.batch_stride, call.beta, lc.mem, lc.offset, call.oc.ld,
+        call.oc.batch_stride, call.batch, &queue, nullptr);
   } else {
-    const Located la = AtZeroOffset(rt, call.a, call.oa), lb = AtZeroOffset(rt, call.b, call.ob),
-                  lc = AtZeroOffset(rt, call.c, call.oc);
     // CLBlast's temporaries come from the runtime's scratch buffer instead of an allocation per
     // call. (The size is over-allocated by sizeof(float) in case CLBlast counts elements.)
     size_t temp_size = 0;
