@@ -56,9 +56,10 @@ int Run(const Args& args) {
   po::variables_map vm;
   if (!ParseOrHelp(args, "bench", "[--preset small] [--batch 64] [--repeats 5] [--json]",
                    "Measures on random data: GEMM GFLOP/s at the model's shapes, forward time, "
-                   "training-step time (forward + L1 + backward + AdamW), fill latency for 1 and "
-                   "64 windows (upload + forward + download) and peak device memory. Each time "
-                   "is the median of --repeats runs after a warm-up.",
+                   "training-step time (forward + L1 + backward + AdamW) with its GEMM rate "
+                   "beside the device's FMA peak measured in the same run, fill latency for 1 "
+                   "and 64 windows (upload + forward + download) and peak device memory. Each "
+                   "time is the median of --repeats runs after a warm-up.",
                    options, positional, vm)) {
     return 0;
   }

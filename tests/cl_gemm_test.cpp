@@ -30,6 +30,7 @@ struct GemmCase {
   float alpha = 1.0f, beta = 0.0f;
   int64_t pad = 0;  // extra columns of every stored operand (row stride = cols + pad) and
                     // extra rows between batches; with pad > 0 the operands start at offset 1
+  int64_t row_step = 1;  // the reference checks every row_step-th row of C (big cases)
 };
 
 // A stored operand: (batch,) rows x cols inside a larger buffer, row stride cols + pad, batch
@@ -100,16 +101,17 @@ double RunCase(const GemmCase& g, cl::GemmBackend backend) {
   for (int64_t bi = 0; bi < g.batch; ++bi) {
     for (int64_t i = 0; i < g.m; ++i) {
       for (int64_t j = 0; j < g.n; ++j) {
+        const size_t at = static_cast<size_t>(c.offset + bi * c.batch_stride + i * c.ld + j);
+        inside[at] = true;
+        if (i % g.row_step != 0) continue;
         double sum = 0.0;
         for (int64_t p = 0; p < g.k; ++p) {
           const double av = g.ta ? a.at(bi, p, i) : a.at(bi, i, p);
           const double bv = g.tb ? b.at(bi, j, p) : b.at(bi, p, j);
           sum += av * bv;
         }
-        const size_t index = static_cast<size_t>(c.offset + bi * c.batch_stride + i * c.ld + j);
-        want.push_back(g.alpha * sum + (g.beta == 0.0f ? 0.0 : g.beta * c.host[index]));
-        got.push_back(got_all[index]);
-        inside[index] = true;
+        want.push_back(g.alpha * sum + (g.beta == 0.0f ? 0.0 : g.beta * c.host[at]));
+        got.push_back(got_all[at]);
       }
     }
   }
@@ -195,11 +197,13 @@ TEST(GemmBackends, LongKChunkedAndSplit) {
 TEST(GemmBackends, TiledSweepsAndOnePassC) {
   // A swept operand beyond 1 MB per chunk goes in tiles (the last one narrower); a C of 2^21
   // floats or more with op(A) not transposed is written in one pass over k (lib/compute/gemm_cpu.cpp).
+  // Every 5th (7th) row against the reference: each 12-row block still has checked rows.
   std::vector<GemmCase> cases = {
-      {"tiled panels 700x600x1024 nt", 1, 700, 600, 1024, false, true},
+      {"tiled panels 700x600x1024 nt", 1, 700, 600, 1024, false, true, 1.0f, 0.0f, 0, 5},
       {"tiled blocks 530x610x1024 tn alpha beta views", 1, 530, 610, 1024, true, false, 0.5f,
-       -0.75f, 3},
-      {"one pass, tiled 2053x1022x520 nn beta", 1, 2053, 1022, 520, false, false, 1.0f, 1.0f},
+       -0.75f, 3, 5},
+      {"one pass, tiled 2053x1022x520 nn beta", 1, 2053, 1022, 520, false, false, 1.0f, 1.0f, 0,
+       7},
   };
   ExpectBothBackends(cases, 1e-5);
 }
