@@ -31,10 +31,11 @@ struct GemmCase {
   int64_t pad = 0;  // extra columns of every stored operand (row stride = cols + pad) and
                     // extra rows between batches; with pad > 0 the operands start at offset 1
   int64_t row_step = 1;  // the reference checks every row_step-th row of C (big cases)
+  int64_t shift = 0;     // every operand starts this many floats further into its buffer
 };
 
 // A stored operand: (batch,) rows x cols inside a larger buffer, row stride cols + pad, batch
-// stride (rows + pad) * (cols + pad), first element at offset `pad > 0`.
+// stride (rows + pad) * (cols + pad), first element at offset (pad > 0) + shift.
 struct Stored {
   Tensor view;
   std::vector<float> host;  // the whole buffer
@@ -44,12 +45,13 @@ struct Stored {
   }
 };
 
-Stored MakeStored(int64_t batch, int64_t rows, int64_t cols, int64_t pad, bool batched,
+Stored MakeStored(int64_t batch, int64_t rows, int64_t cols, int64_t pad, int64_t shift,
+                  bool batched,
                   uint32_t seed, float fill_value = 0.0f, bool fill = false) {
   Stored s;
   s.ld = cols + pad;
   s.batch_stride = (rows + pad) * s.ld;
-  s.offset = pad > 0 ? 1 : 0;
+  s.offset = (pad > 0 ? 1 : 0) + shift;
   const int64_t total = s.offset + batch * s.batch_stride;
   s.host = fill ? std::vector<float>(static_cast<size_t>(total), fill_value)
                 : test::RandomVector(static_cast<size_t>(total), seed);
@@ -74,13 +76,13 @@ Stored MakeStored(int64_t batch, int64_t rows, int64_t cols, int64_t pad, bool b
 double RunCase(const GemmCase& g, cl::GemmBackend backend) {
   Rt().set_gemm_backend(backend);
   const bool batched = g.batch > 1;
-  const Stored a = g.ta ? MakeStored(g.batch, g.k, g.m, g.pad, batched, 1)
-                        : MakeStored(g.batch, g.m, g.k, g.pad, batched, 1);
-  const Stored b = g.tb ? MakeStored(g.batch, g.n, g.k, g.pad, batched, 2)
-                        : MakeStored(g.batch, g.k, g.n, g.pad, batched, 2);
+  const Stored a = g.ta ? MakeStored(g.batch, g.k, g.m, g.pad, g.shift, batched, 1)
+                        : MakeStored(g.batch, g.m, g.k, g.pad, g.shift, batched, 1);
+  const Stored b = g.tb ? MakeStored(g.batch, g.n, g.k, g.pad, g.shift, batched, 2)
+                        : MakeStored(g.batch, g.k, g.n, g.pad, g.shift, batched, 2);
   const float nan = std::numeric_limits<float>::quiet_NaN();
-  const Stored c = g.beta == 0.0f ? MakeStored(g.batch, g.m, g.n, g.pad, batched, 3, nan, true)
-                                  : MakeStored(g.batch, g.m, g.n, g.pad, batched, 3);
+  const Stored c = g.beta == 0.0f ? MakeStored(g.batch, g.m, g.n, g.pad, g.shift, batched, 3, nan, true)
+                                  : MakeStored(g.batch, g.m, g.n, g.pad, g.shift, batched, 3);
   const Transpose ta = g.ta ? Transpose::kYes : Transpose::kNo;
   const Transpose tb = g.tb ? Transpose::kYes : Transpose::kNo;
   auto run = [&] {
@@ -224,61 +226,21 @@ TEST(GemmBackends, BatchesWithGapsAndOddSizes) {
   ExpectBothBackends(cases, 1e-5);
 }
 
-// Batched operands stored contiguously (ld = columns, no gaps) at nonzero offsets of one
-// buffer, aligned for a sub-buffer or not: what attention's per-head products pass, at sizes
-// where CLBlast takes its indirect kernel (64^3 and up on PoCL's tuning), which reads no copy of
-// such operands and got every product wrong from a nonzero offset.
+// Batched operands stored contiguously (ld = columns, no gaps) at nonzero offsets, aligned for
+// a sub-buffer (64 floats) or not (7): what attention's per-head products pass, at sizes where
+// CLBlast takes its indirect kernel (64^3 and up on PoCL's tuning), which reads no copy of such
+// operands and got every product wrong from a nonzero offset.
 TEST(GemmBackends, BatchedContiguousOperandsAtOffsets) {
-  const cl::GemmBackend previous = Rt().gemm_backend();
-  for (const cl::GemmBackend backend : {cl::GemmBackend::kCpu, cl::GemmBackend::kClblast}) {
-    Rt().set_gemm_backend(backend);
-    double worst = 0;
-    for (const int64_t shift : {int64_t{0}, int64_t{64}, int64_t{7}}) {
-      for (int t = 0; t < 4; ++t) {
-        const bool ta = t & 1, tb = t & 2;
-        const int64_t batch = 3, m = 64, n = 128, k = 64;
-        const int64_t a_at = shift, b_at = a_at + batch * m * k + shift;
-        const int64_t c_at = b_at + batch * k * n + shift, total = c_at + batch * m * n;
-        const std::vector<float> host = test::RandomVector(static_cast<size_t>(total), 17 + t);
-        const Tensor buffer = test::UploadTensor({total}, host);
-        auto view = [&](int64_t at, int64_t rows, int64_t cols) {
-          Tensor v = buffer;
-          v.offset = at;
-          v.rank = 3;
-          v.shape = {batch, rows, cols, 0};
-          v.strides = {rows * cols, cols, 1, 0};
-          return v;
-        };
-        GemmBatched(Rt(), ta ? Transpose::kYes : Transpose::kNo,
-                    tb ? Transpose::kYes : Transpose::kNo, 1.0f,
-                    ta ? view(a_at, k, m) : view(a_at, m, k),
-                    tb ? view(b_at, n, k) : view(b_at, k, n), 0.0f, view(c_at, m, n));
-        const std::vector<float> got_all = Download(Rt(), buffer);
-        std::vector<float> got;
-        std::vector<double> want;
-        for (int64_t bi = 0; bi < batch; ++bi) {
-          for (int64_t i = 0; i < m; ++i) {
-            for (int64_t j = 0; j < n; ++j) {
-              double sum = 0;
-              for (int64_t p = 0; p < k; ++p) {
-                const double av = host[a_at + bi * m * k + (ta ? p * m + i : i * k + p)];
-                const double bv = host[b_at + bi * k * n + (tb ? j * k + p : p * n + j)];
-                sum += av * bv;
-              }
-              want.push_back(sum);
-              got.push_back(got_all[c_at + (bi * m + i) * n + j]);
-            }
-          }
-        }
-        const double error = test::RelativeError(got, want);
-        EXPECT_LE(error, 1e-5) << cl::GemmBackendName(backend) << " offset step " << shift
-                               << (ta ? " ta" : "") << (tb ? " tb" : "");
-        worst = std::max(worst, error);
-      }
+  std::vector<GemmCase> cases;
+  for (const int64_t shift : {int64_t{0}, int64_t{64}, int64_t{7}}) {
+    for (int t = 0; t < 4; ++t) {
+      const bool ta = t & 1, tb = t & 2;
+      const std::string name = "batched 3x(64x128x64) at offset " + std::to_string(shift) +
+                               (ta ? " ta" : "") + (tb ? " tb" : "");
+      cases.push_back({name, 3, 64, 128, 64, ta, tb, 1.0f, 0.0f, 0, 1, shift});
     }
-    test::Report(std::string(cl::GemmBackendName(backend)) + ": batched at offsets", worst);
   }
-  Rt().set_gemm_backend(previous);
+  ExpectBothBackends(cases, 1e-5);
 }
 
 TEST(GemmBackends, ChoiceByNameEnvironmentAndDeviceType) {

@@ -61,12 +61,8 @@ void ExpectSame(const ResumeState& a, const ResumeState& b) {
 
 // The one-line message ParseResumeState throws for `state`, "" when it throws none.
 std::string ErrorOf(const nlohmann::json& state) {
-  try {
-    ParseResumeState(state, kPath);
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
+  const std::string message = test::ErrorOf([&] { ParseResumeState(state, kPath); });
+  return message == "(no error)" ? "" : message;
 }
 
 TEST(ResumeState, RoundTripThroughJsonTextKeepsEveryField) {

@@ -113,15 +113,7 @@ void ClblastGemm(const cl::Runtime& rt, const GemmCall& call) {
     // off; CLBlast 1.5.3), so an operand that cannot start a sub-buffer (an offset off the
     // base-address alignment) takes one GEMM per batch instead.
     for (int64_t i = 0; i < call.batch; ++i) {
-      auto one = [&](const Tensor& t, const Operand& o) {
-        Tensor v = t;
-        v.offset = t.offset + i * o.batch_stride;
-        v.rank = 2;
-        v.shape = {o.rows, o.cols, 0, 0};
-        v.strides = {o.ld, 1, 0, 0};
-        return v;
-      };
-      const Tensor a = one(call.a, call.oa), b = one(call.b, call.ob), c = one(call.c, call.oc);
+      const Tensor a = call.a.Select(0, i), b = call.b.Select(0, i), c = call.c.Select(0, i);
       ClblastGemm(rt, GemmCall{call.ta, call.tb, call.alpha, call.beta, a, b, c, call.oa, call.ob,
                                call.oc, call.m, call.n, call.k, 1, false});
     }
