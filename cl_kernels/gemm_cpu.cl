@@ -5,11 +5,11 @@
 // op(A) and one NR-column panel of op(B) over k. NR = 16 * NV.
 //
 // Specialised by prepended #defines (lib/compute/gemm_cpu.cpp): MR (rows per block), NV (float16
-// vectors per row of a block), PACK_GROUP (panels per item of pack_row_strips); A_COLUMNS and
+// vectors per row of a block); PACK_WIDTH and PACK_PANELS (pack_row_panels); A_COLUMNS and
 // A_PADDED, or A_LD (the loops over k of gemm_block). Strides are in floats. See docs/runtime.md, "GEMM backends".
 
-#if !defined(MR) || !defined(NV) || !defined(PACK_GROUP)
-#error "MR, NV and PACK_GROUP must be defined (prepended by lib/compute/gemm_cpu.cpp)"
+#if !defined(MR) || !defined(NV)
+#error "MR and NV must be defined (prepended by lib/compute/gemm_cpu.cpp)"
 #endif
 #define NR (16 * NV)
 
@@ -58,128 +58,66 @@ __kernel void pack_panels(__global const float* src, int src_off, int s_k, int s
 }
 
 // The same layout from a source whose columns are contiguous (s_j == 1: a row-major B, or a
-// transposed A such as the dy of a weight gradient dy^T x). Item (group, kb, b) copies rows
-// rows_per_item * kb .. + rows_per_item - 1 of `group_panels` consecutive panels, 4 floats at a
-// time (width % 4 == 0), zero past column n. Consecutive items take the next columns of the
-// same rows, so every cache line of the source is read once. With `sums` (batch 1) the item
-// also writes the sums of its rows, in row order, to partial[partial_off + kb * n + j]: the
-// first pass of a column sum (column_sum_final in linear.cl adds the blocks), so that the bias
-// gradient of a Linear costs no pass over dy of its own. With `masked` (batch 1) the source is
-// first masked by a ReLU's output, src(kk, j) = 0 where mask(kk, j) <= 0 (mask, and masked, in
-// src's layout), and the masked values are also written to masked(kk, j): the gradient before a
-// ReLU, packed for the weight gradient and written row-major for the input gradient.
+// transposed A such as the dy of a weight gradient dy^T x), into panels of PACK_WIDTH columns
+// (MR for A, NR for B; prepended with PACK_PANELS, the panels of one item). Item (group, kb, b)
+// takes rows rows_per_item * kb .. + rows_per_item - 1 of PACK_PANELS consecutive panels, row
+// by row: PACK_PANELS * PACK_WIDTH contiguous floats of each row, read as whole cache lines,
+// each piece written into its panel, zero past column n. With `sums` (batch 1) the item also
+// writes the sums of its rows, kept in registers and added in row order, to
+// partial[partial_off + kb * n + j]: the first pass of a column sum (column_sum_final in
+// linear.cl adds the blocks), so that the bias gradient of a Linear costs no pass over dy of its
+// own. With `use_mask` (batch 1) the source is first masked by a ReLU's output, src(kk, j) = 0
+// where mask(kk, j) <= 0 (mask, and masked, in src's layout), and the masked values are also
+// written to masked(kk, j): the gradient before a ReLU, packed for the weight gradient and
+// written row-major for the input gradient.
+#ifdef PACK_WIDTH
 __kernel void pack_row_panels(__global const float* src, int src_off, int s_k, long s_b, int k,
-                              int n, int width, __global float* dst, int dst_off, long d_b,
-                              int group_panels, int rows_per_item, __global float* partial,
-                              int partial_off, int sums, __global const float* mask, int mask_off,
+                              int n, __global float* dst, int dst_off, long d_b,
+                              int rows_per_item, __global float* partial, int partial_off,
+                              int sums, __global const float* mask, int mask_off,
                               __global float* masked, int masked_off, int use_mask) {
   const int group = get_global_id(0), kb = get_global_id(1), b = get_global_id(2);
-  const int k0 = kb * rows_per_item;
-  const int j0 = group * group_panels * width;
+  const int k0 = kb * rows_per_item, j0 = group * PACK_PANELS * PACK_WIDTH;
   if (k0 >= k || j0 >= n) return;
   const int kn = min(rows_per_item, k - k0);
-  const int panels = min(group_panels, (n - j0 + width - 1) / width);
-  __global const float* s = src + src_off + b * s_b + (long)k0 * s_k + j0;
-  __global const float* y = mask + mask_off + (long)k0 * s_k + j0;
-  __global float* g = masked + masked_off + (long)k0 * s_k + j0;
-  __global float* d = dst + dst_off + b * d_b + ((long)(j0 / width) * k + k0) * width;
-  for (int p = 0; p < panels; ++p) {
-    __global float* panel = d + (long)p * k * width;
-    for (int jj = 0; jj < width; jj += 4) {
-      const int j = p * width + jj;  // column within the group
-      float4 sum = 0.0f;
-      if (j0 + j + 4 <= n) {
-        for (int t = 0; t < kn; ++t) {
-          float4 v = vload4(0, s + (long)t * s_k + j);
-          if (use_mask) {
-            v = select((float4)(0.0f), v, isgreater(vload4(0, y + (long)t * s_k + j), 0.0f));
-            vstore4(v, 0, g + (long)t * s_k + j);
-          }
-          vstore4(v, 0, panel + t * width + jj);
-          sum += v;
-        }
-      } else {
-        for (int t = 0; t < kn; ++t) {
-          float4 v = 0.0f;
-          const long at = (long)t * s_k + j;
-          if (j0 + j < n) v.s0 = s[at];
-          if (j0 + j + 1 < n) v.s1 = s[at + 1];
-          if (j0 + j + 2 < n) v.s2 = s[at + 2];
-          if (use_mask) {
-            if (j0 + j < n) g[at] = v.s0 = y[at] > 0.0f ? v.s0 : 0.0f;
-            if (j0 + j + 1 < n) g[at + 1] = v.s1 = y[at + 1] > 0.0f ? v.s1 : 0.0f;
-            if (j0 + j + 2 < n) g[at + 2] = v.s2 = y[at + 2] > 0.0f ? v.s2 : 0.0f;
-          }
-          vstore4(v, 0, panel + t * width + jj);
-          sum += v;
-        }
-      }
-      if (sums) {
-        __global float* out = partial + partial_off + (long)kb * n + j0 + j;
-        if (j0 + j + 4 <= n) {
-          vstore4(sum, 0, out);
-        } else {
-          if (j0 + j < n) out[0] = sum.s0;
-          if (j0 + j + 1 < n) out[1] = sum.s1;
-          if (j0 + j + 2 < n) out[2] = sum.s2;
-        }
-      }
-    }
-  }
-}
-
-// pack_row_panels for A's MR-row panels (width MR, batch 1): the same layout, sums and mask,
-// but row by row. Item (group, kb) reads rows rows_per_item * kb .. + rows_per_item - 1 of
-// PACK_GROUP consecutive panels (PACK_GROUP * MR contiguous floats per row, so each row is read
-// as whole cache lines at once) and writes each row's MR-float pieces into its panels, keeping
-// the column sums in registers; every sum adds its rows in row order, as pack_row_panels does.
-__kernel void pack_row_strips(__global const float* src, int src_off, int s_k, int k, int n,
-                              __global float* dst, int dst_off, int rows_per_item,
-                              __global float* partial, int partial_off, int sums,
-                              __global const float* mask, int mask_off, __global float* masked,
-                              int masked_off, int use_mask) {
-  const int group = get_global_id(0), kb = get_global_id(1);
-  const int k0 = kb * rows_per_item, j0 = group * PACK_GROUP * MR;
-  if (k0 >= k || j0 >= n) return;
-  const int kn = min(rows_per_item, k - k0);
-  float4 sum[PACK_GROUP][MR / 4];
+  float4 sum[PACK_PANELS][PACK_WIDTH / 4];
 #pragma unroll
-  for (int p = 0; p < PACK_GROUP; ++p) {
+  for (int p = 0; p < PACK_PANELS; ++p) {
 #pragma unroll
-    for (int q = 0; q < MR / 4; ++q) sum[p][q] = 0.0f;
+    for (int q = 0; q < PACK_WIDTH / 4; ++q) sum[p][q] = 0.0f;
   }
-  __global float* d = dst + dst_off + ((long)(j0 / MR) * k + k0) * MR;
+  __global float* d = dst + dst_off + b * d_b + ((long)(j0 / PACK_WIDTH) * k + k0) * PACK_WIDTH;
   for (int t = 0; t < kn; ++t) {
     const long at = (long)(k0 + t) * s_k + j0;
-    __global const float* row = src + src_off + at;
+    __global const float* row = src + src_off + b * s_b + at;
     __global const float* y = mask + mask_off + at;
     __global float* g = masked + masked_off + at;
 #pragma unroll
-    for (int p = 0; p < PACK_GROUP; ++p) {
-      const int c0 = j0 + p * MR;  // the panel's first column
+    for (int p = 0; p < PACK_PANELS; ++p) {
+      const int c0 = j0 + p * PACK_WIDTH;  // the panel's first column
       if (c0 >= n) break;
-      __global float* out = d + (long)p * k * MR + t * MR;
-      if (c0 + MR <= n) {
+      __global float* out = d + (long)p * k * PACK_WIDTH + t * PACK_WIDTH;
+      if (c0 + PACK_WIDTH <= n) {
 #pragma unroll
-        for (int q = 0; q < MR / 4; ++q) {
-          float4 v = vload4(0, row + p * MR + 4 * q);
+        for (int q = 0; q < PACK_WIDTH / 4; ++q) {
+          float4 v = vload4(0, row + p * PACK_WIDTH + 4 * q);
           if (use_mask) {
-            v = select((float4)(0.0f), v, isgreater(vload4(0, y + p * MR + 4 * q), 0.0f));
-            vstore4(v, 0, g + p * MR + 4 * q);
+            v = select((float4)(0.0f), v, isgreater(vload4(0, y + p * PACK_WIDTH + 4 * q), 0.0f));
+            vstore4(v, 0, g + p * PACK_WIDTH + 4 * q);
           }
           vstore4(v, 0, out + 4 * q);
           sum[p][q] += v;
         }
       } else {  // the matrix's last, partial panel: zero past column n
-        float piece[MR];
-        for (int c = 0; c < MR; ++c) {
-          const int j = p * MR + c;
+        float piece[PACK_WIDTH];
+        for (int c = 0; c < PACK_WIDTH; ++c) {
+          const int j = p * PACK_WIDTH + c;
           float v = c0 + c < n ? row[j] : 0.0f;
           if (use_mask && c0 + c < n) g[j] = v = y[j] > 0.0f ? v : 0.0f;
           piece[c] = v;
         }
 #pragma unroll
-        for (int q = 0; q < MR / 4; ++q) {
+        for (int q = 0; q < PACK_WIDTH / 4; ++q) {
           const float4 v = vload4(q, piece);
           vstore4(v, 0, out + 4 * q);
           sum[p][q] += v;
@@ -190,10 +128,10 @@ __kernel void pack_row_strips(__global const float* src, int src_off, int s_k, i
   if (!sums) return;
   __global float* out = partial + partial_off + (long)kb * n;
 #pragma unroll
-  for (int p = 0; p < PACK_GROUP; ++p) {
+  for (int p = 0; p < PACK_PANELS; ++p) {
 #pragma unroll
-    for (int q = 0; q < MR / 4; ++q) {
-      const int j = j0 + p * MR + 4 * q;
+    for (int q = 0; q < PACK_WIDTH / 4; ++q) {
+      const int j = j0 + p * PACK_WIDTH + 4 * q;
       if (j + 4 <= n) {
         vstore4(sum[p][q], 0, out + j);
       } else {
@@ -204,6 +142,7 @@ __kernel void pack_row_strips(__global const float* src, int src_off, int s_k, i
     }
   }
 }
+#endif
 
 // op(A)(i, kk) = a[a_off + b * a_b + block * a_p + (i - MR*block) * a_i + kk * a_k]: a row-major
 // or transposed matrix (a_p = MR * a_i), or A packed in MR-wide panels (a_i = 1, a_k = MR,

@@ -24,16 +24,16 @@ namespace {
 constexpr int kMr = 12;
 constexpr int kNv = 2;
 constexpr int kNr = 16 * kNv;
-// A source with contiguous columns is packed by items of kPackGroupPanels panels' worth of
-// columns, so that an item reads whole cache lines; rows per item kSumRows when it also sums
-// the columns (the row block of linear.cpp's ColumnSum, so db is summed in the same order).
-constexpr int64_t kPackGroupPanels = 8;
+// A source with contiguous columns is packed by items of kRowPackColumns columns (8 of A's
+// 12-row panels, 3 of B's 32-column panels), so that an item reads whole cache lines of each
+// row; rows per item kSumRows when it also sums the columns (the row block of linear.cpp's
+// ColumnSum, so db is summed in the same order), else 16.
+constexpr int kRowPackColumns = 96;
+static_assert(kRowPackColumns % kMr == 0 && kRowPackColumns % kNr == 0);
 constexpr int64_t kSumRows = 64;
-// MR, NV and PACK_GROUP for gemm_cpu.cl, which has no defaults: these constants are their one
-// definition.
-const std::string kDefines = "#define MR " + std::to_string(kMr) + "\n#define NV " +
-                             std::to_string(kNv) + "\n#define PACK_GROUP " +
-                             std::to_string(kPackGroupPanels) + "\n";
+// MR and NV for gemm_cpu.cl, which has no defaults: these constants are their one definition.
+const std::string kDefines =
+    "#define MR " + std::to_string(kMr) + "\n#define NV " + std::to_string(kNv) + "\n";
 // The block kernel for an op(A) whose k steps are MR consecutive floats (see gemm_block): packed
 // (zero past row m), or transposed and read in place.
 const std::string kPackedADefines = kDefines + "#define A_COLUMNS 1\n#define A_PADDED 1\n";
@@ -92,39 +92,24 @@ void Pack(const cl::Runtime& rt, const GemmCall& call, const cl::Buffer& src, in
           const cl::Buffer& dst, int64_t dst_offset, const PackExtras& extras = {}) {
   const int64_t sums_at = extras.sums_at;
   const int64_t panels = CeilDiv(n, width);
-  if (s_j == 1 && width == kMr && call.batch == 1) {
-    // A's panels (a transposed A, e.g. the dy^T of a weight gradient), row by row.
+  if (s_j == 1) {
+    if (width != kMr && width != kNr) throw Error(call.Shapes() + ": no row pack of that width");
     const int64_t rows = sums_at >= 0 ? kSumRows : 16;
-    cl::Kernel kernel = rt.GetKernel("gemm_cpu.cl", "pack_row_strips", kDefines);
-    kernel.SetArgs(src, AsInt(offset, call), AsInt(s_k, call), AsInt(k, call), AsInt(n, call), dst,
-                   AsInt(dst_offset, call), AsInt(rows, call), dst,
+    const std::string defines = kDefines + "#define PACK_WIDTH " + std::to_string(width) +
+                                "\n#define PACK_PANELS " +
+                                std::to_string(kRowPackColumns / width) + "\n";
+    cl::Kernel kernel = rt.GetKernel("gemm_cpu.cl", "pack_row_panels", defines);
+    kernel.SetArgs(src, AsInt(offset, call), AsInt(s_k, call), static_cast<cl_long>(s_b),
+                   AsInt(k, call), AsInt(n, call), dst, AsInt(dst_offset, call),
+                   static_cast<cl_long>(panels * k * width), AsInt(rows, call), dst,
                    AsInt(std::max<int64_t>(sums_at, 0), call), sums_at >= 0 ? 1 : 0,
                    extras.mask ? extras.mask->buffer : src,
                    extras.mask ? extras.mask->offset_arg() : 0,
                    extras.masked ? extras.masked->buffer : dst,
                    extras.masked ? extras.masked->offset_arg() : 0, extras.mask ? 1 : 0);
     rt.queue().Enqueue(kernel,
-                       {static_cast<size_t>(CeilDiv(panels, kPackGroupPanels)),
-                        static_cast<size_t>(CeilDiv(k, rows)), 1},
-                       {1, 1, 1});
-    return;
-  }
-  if (s_j == 1) {
-    // Rows per item: the column sums' block (kSumRows) when summing, else 16.
-    const int64_t rows = sums_at >= 0 ? kSumRows : 16;
-    const int64_t groups = CeilDiv(panels, kPackGroupPanels);
-    cl::Kernel kernel = rt.GetKernel("gemm_cpu.cl", "pack_row_panels", kDefines);
-    kernel.SetArgs(src, AsInt(offset, call), AsInt(s_k, call), static_cast<cl_long>(s_b),
-                   AsInt(k, call), AsInt(n, call), width, dst, AsInt(dst_offset, call),
-                   static_cast<cl_long>(panels * k * width), static_cast<int>(kPackGroupPanels),
-                   AsInt(rows, call), dst, AsInt(std::max<int64_t>(sums_at, 0), call),
-                   sums_at >= 0 ? 1 : 0, extras.mask ? extras.mask->buffer : src,
-                   extras.mask ? extras.mask->offset_arg() : 0,
-                   extras.masked ? extras.masked->buffer : dst,
-                   extras.masked ? extras.masked->offset_arg() : 0, extras.mask ? 1 : 0);
-    rt.queue().Enqueue(kernel,
-                       {static_cast<size_t>(groups), static_cast<size_t>(CeilDiv(k, rows)),
-                        static_cast<size_t>(call.batch)},
+                       {static_cast<size_t>(CeilDiv(n, kRowPackColumns)),
+                        static_cast<size_t>(CeilDiv(k, rows)), static_cast<size_t>(call.batch)},
                        {1, 1, 1});
     return;
   }
